@@ -1,0 +1,1 @@
+//! Pacejka-fit baseline (seed Eq. 9) fitted by Levenberg–Marquardt.

@@ -1,0 +1,1 @@
+//! Mamdani fuzzy inference engine.

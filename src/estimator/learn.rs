@@ -1,0 +1,1 @@
+//! Wang–Mendel rule learning.

@@ -1,0 +1,8 @@
+//! The estimator: our Mamdani fuzzy engine, the seed's four-block cascade,
+//! rule learning, `.fis` / `.fll` I/O and the Pacejka-fit baseline. It sees
+//! `Features` and its own calibration files only: never any truth.
+
+pub mod baseline;
+pub mod cli;
+pub mod fuzzy;
+pub mod learn;

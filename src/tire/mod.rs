@@ -1,0 +1,18 @@
+//! Magic Formula tire (MF 6.1 / 6.2, MF 5.2 / PAC2002 relaxation keys) and the
+//! TYDEX / MDI `.tir` reader. Turns wheel kinematics into forces and moments in
+//! the ISO-W contact frame.
+//!
+//! Public surface used by the rest of the crate (keep these signatures):
+//! - [`TireParams::from_file`] / [`TireParams::parse`]
+//! - [`MagicFormula::new`], [`MagicFormula::eval`], [`MagicFormula::relaxation_lengths`],
+//!   [`MagicFormula::contact_patch`], [`MagicFormula::effective_rolling_radius`]
+//! - [`SlipLag`] first-order transient slip states.
+
+pub mod cli;
+pub mod mf;
+pub mod tir;
+pub mod transient;
+
+pub use mf::{Clamped, ClampCounts, MagicFormula, MfOptions, MfOutput, SlipInput};
+pub use tir::{Side, TireParams};
+pub use transient::SlipLag;
