@@ -13,6 +13,6 @@ pub mod mf;
 pub mod tir;
 pub mod transient;
 
-pub use mf::{Clamped, ClampCounts, MagicFormula, MfOptions, MfOutput, SlipInput};
+pub use mf::{ClampCounts, Clamped, MagicFormula, MfOptions, MfOutput, SlipInput};
 pub use tir::{Side, TireParams};
 pub use transient::SlipLag;

@@ -45,8 +45,8 @@ pub struct TireParams {
 
 impl TireParams {
     pub fn from_file(path: &Path) -> Result<TireParams, InputError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
         Self::parse(&text, path)
     }
 

@@ -11,7 +11,15 @@ impl SlipLag {
     /// Advances the deflections over `dt` and returns the lagged (κ', α').
     /// `vsx` = Vcx − Ω·Re, `vsy` = Vcy (wheel frame), `vcx` the longitudinal
     /// speed, σκ and σα the relaxation lengths.
-    pub fn step(&mut self, dt: f64, vsx: f64, vsy: f64, vcx: f64, sigma_kappa: f64, sigma_alpha: f64) -> (f64, f64) {
+    pub fn step(
+        &mut self,
+        dt: f64,
+        vsx: f64,
+        vsy: f64,
+        vcx: f64,
+        sigma_kappa: f64,
+        sigma_alpha: f64,
+    ) -> (f64, f64) {
         let _ = (dt, vsx, vsy, vcx, sigma_kappa, sigma_alpha);
         todo!()
     }
