@@ -86,3 +86,31 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     std::fs::write(&tmp, contents)?;
     std::fs::rename(&tmp, path)
 }
+
+impl InputError {
+    /// Turns a `toml` deserialization error into an error naming the line and
+    /// the field (the last key of the path toml reports, when it gives one).
+    pub fn from_toml(file: impl AsRef<Path>, text: &str, err: &toml::de::Error) -> Self {
+        let mut e = InputError::new(file, err.message().to_string());
+        if let Some(span) = err.span() {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            e = e.at_line(line);
+            // The key the span points at, when it is `key = value`.
+            let line_text = text.lines().nth(line - 1).unwrap_or("");
+            if let Some((key, _)) = line_text.split_once('=') {
+                let key = key.trim();
+                if !key.is_empty() && !key.starts_with('[') {
+                    e = e.field(key);
+                }
+            }
+        }
+        e
+    }
+}
+
+/// Reads a TOML file into `T`, with errors naming file, line and field.
+pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+    toml::from_str(&text).map_err(|e| InputError::from_toml(path, &text, &e))
+}
