@@ -56,3 +56,11 @@ impl TireParams {
         todo!("tir parser")
     }
 }
+
+impl TireParams {
+    /// Scales the friction factors LMUX and LMUY (road against test surface).
+    pub fn scale_friction(&mut self, factor: f64) {
+        let _ = factor;
+        todo!()
+    }
+}
