@@ -1,0 +1,444 @@
+//! Compiled Mamdani engine: validated definition plus the rule table, and the
+//! allocation-free inference loop.
+//!
+//! Rule activation has two paths:
+//! * **table** (learned grids, and any imported engine whose rules are all
+//!   complete AND rules without `not`): rules are stored per input-term cell
+//!   (CSR layout). Each input contributes only its terms with non-zero
+//!   membership, so a strong triangular partition visits ≤ 2ⁿ cells no matter
+//!   how many rules exist;
+//! * **scan** (irregular imported rule bases: don't-care inputs, `or`, `not`):
+//!   every rule is evaluated from the precomputed term memberships.
+
+use super::defuzz::{self, Piece};
+use super::model::{Connective, Defuzz, EngineDef, NoRule, SNorm};
+
+/// Largest dense rule table (cells); bigger grids use the scan path.
+const MAX_TABLE_CELLS: usize = 1 << 22;
+
+/// A definition that fails validation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid fuzzy engine: {0}")]
+pub struct InvalidEngine(pub String);
+
+impl From<InvalidEngine> for crate::Error {
+    fn from(e: InvalidEngine) -> Self {
+        crate::Error::Other(e.to_string())
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Table {
+    /// Cell index = Σ term_i · stride_i.
+    strides: Vec<usize>,
+    /// CSR: rules of cell `c` are `rules[start[c]..start[c+1]]`.
+    start: Vec<u32>,
+    rules: Vec<u32>,
+}
+
+/// A validated, compiled engine. Immutable; all per-call state is in `Scratch`.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    def: EngineDef,
+    table: Option<Table>,
+    /// Offsets of each input's / output's terms in the flattened arrays.
+    in_off: Vec<usize>,
+    out_off: Vec<usize>,
+    /// Per output term: its trapezoid (if piecewise linear).
+    out_tz: Vec<Option<[f64; 4]>>,
+    /// Rule consequents in total (bound on kept contributions, non-max aggregation).
+    n_consequents: usize,
+}
+
+/// Preallocated per-caller state: evaluation never allocates once this exists
+/// (`Engine::scratch`). Also holds the "previous value" of `HoldPrevious`.
+#[derive(Debug, Clone)]
+pub struct Scratch {
+    x: Vec<f64>,
+    /// Flattened input-term memberships.
+    mu: Vec<f64>,
+    /// Per input: its non-zero `(term, μ)` (table path), flattened with `in_off`.
+    active: Vec<(u32, f64)>,
+    n_active: Vec<usize>,
+    odo: Vec<usize>,
+    /// Max aggregation: per output term, the aggregated firing degree.
+    alpha: Vec<f64>,
+    /// Non-max aggregation: every fired `(output, term, degree)`, in rule order.
+    contrib: Vec<(u32, u32, f64)>,
+    /// Per output: active term ids (max aggregation) for sampled modes.
+    terms_on: Vec<u32>,
+    pieces: Vec<Piece>,
+    pts: Vec<f64>,
+    lines: Vec<(f64, f64)>,
+    prev: Vec<f64>,
+    /// How many output values fell back to the no-rule policy (diagnostic).
+    pub no_rule_count: u64,
+}
+
+impl Engine {
+    pub fn new(def: EngineDef) -> Result<Engine, InvalidEngine> {
+        def.validate().map_err(InvalidEngine)?;
+        let mut in_off = vec![0];
+        for v in &def.inputs {
+            in_off.push(in_off.last().unwrap() + v.terms.len());
+        }
+        let mut out_off = vec![0];
+        for v in &def.outputs {
+            out_off.push(out_off.last().unwrap() + v.terms.len());
+        }
+        let out_tz = def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
+        let table = build_table(&def);
+        let n_consequents = def.rules.iter().map(|r| r.consequent.len()).sum();
+        Ok(Engine { def, table, in_off, out_off, out_tz, n_consequents })
+    }
+
+    pub fn def(&self) -> &EngineDef {
+        &self.def
+    }
+
+    pub fn into_def(self) -> EngineDef {
+        self.def
+    }
+
+    pub fn n_inputs(&self) -> usize {
+        self.def.inputs.len()
+    }
+
+    pub fn n_outputs(&self) -> usize {
+        self.def.outputs.len()
+    }
+
+    /// True when rule activation goes through the cell-indexed table.
+    pub fn is_table_indexed(&self) -> bool {
+        self.table.is_some()
+    }
+
+    /// Rebuilds with another defuzzifier on every output.
+    pub fn with_defuzz(&self, d: Defuzz) -> Result<Engine, InvalidEngine> {
+        let mut def = self.def.clone();
+        def.set_defuzz(d);
+        Engine::new(def)
+    }
+
+    /// Rebuilds with another no-rule policy on every output.
+    pub fn with_no_rule(&self, policy: NoRule, default: Option<f64>) -> Result<Engine, InvalidEngine> {
+        let mut def = self.def.clone();
+        def.set_no_rule(policy, default);
+        Engine::new(def)
+    }
+
+    /// Scratch sized for this engine (worst case), so `eval` never allocates.
+    pub fn scratch(&self) -> Scratch {
+        let n_in_terms = *self.in_off.last().unwrap();
+        let n_out_terms = *self.out_off.last().unwrap();
+        let max_out_terms = self.def.outputs.iter().map(|o| o.terms.len()).max().unwrap_or(0);
+        // Max aggregation: ≤ 3 pieces per output term, crossings between them.
+        // Other aggregations: ≤ 3 pieces per fired consequent, no crossings.
+        let any_other = self.def.outputs.iter().any(|o| o.aggregation != SNorm::Max);
+        let contrib = if any_other { self.n_consequents } else { 0 };
+        let max_pieces = 3 * max_out_terms.max(contrib);
+        let crossings = 3 * max_out_terms * (3 * max_out_terms).saturating_sub(1) / 2;
+        Scratch {
+            x: vec![0.0; self.n_inputs()],
+            mu: vec![0.0; n_in_terms],
+            active: vec![(0, 0.0); n_in_terms],
+            n_active: vec![0; self.n_inputs()],
+            odo: vec![0; self.n_inputs()],
+            alpha: vec![0.0; n_out_terms],
+            contrib: Vec::with_capacity(contrib),
+            terms_on: Vec::with_capacity(max_out_terms),
+            pieces: Vec::with_capacity(max_pieces),
+            pts: Vec::with_capacity(2 + 2 * max_pieces + crossings),
+            lines: Vec::with_capacity(max_pieces),
+            prev: self.def.outputs.iter().map(|o| o.default).collect(),
+            no_rule_count: 0,
+        }
+    }
+
+    /// Evaluates one input vector (`inputs.len() == n_inputs`, in definition
+    /// order) into `out` (`n_outputs`).
+    pub fn eval(&self, inputs: &[f64], s: &mut Scratch, out: &mut [f64]) {
+        assert_eq!(inputs.len(), self.n_inputs(), "wrong number of inputs");
+        assert_eq!(out.len(), self.n_outputs(), "wrong number of outputs");
+        self.fuzzify(inputs, s);
+        s.alpha.iter_mut().for_each(|a| *a = 0.0);
+        s.contrib.clear();
+        if self.table.is_some() {
+            self.activate_table(s);
+        } else {
+            self.activate_scan(s);
+        }
+        for (o, y) in out.iter_mut().enumerate() {
+            *y = self.defuzzify(o, s);
+        }
+    }
+
+    /// Single-output convenience (output 0).
+    pub fn eval1(&self, inputs: &[f64], s: &mut Scratch) -> f64 {
+        let mut out = [0.0];
+        if self.n_outputs() == 1 {
+            self.eval(inputs, s, &mut out);
+            out[0]
+        } else {
+            let mut all = vec![0.0; self.n_outputs()];
+            self.eval(inputs, s, &mut all);
+            all[0]
+        }
+    }
+
+    fn fuzzify(&self, inputs: &[f64], s: &mut Scratch) {
+        for (i, v) in self.def.inputs.iter().enumerate() {
+            let x = if v.lock_range { inputs[i].clamp(v.min, v.max) } else { inputs[i] };
+            s.x[i] = x;
+            let off = self.in_off[i];
+            let mut k = 0;
+            for (t, term) in v.terms.iter().enumerate() {
+                let m = term.membership(x);
+                s.mu[off + t] = m;
+                if m > 0.0 {
+                    s.active[off + k] = (t as u32, m);
+                    k += 1;
+                }
+            }
+            s.n_active[i] = k;
+        }
+    }
+
+    #[inline]
+    fn fire(&self, rule: usize, degree: f64, s: &mut Scratch) {
+        if !(degree > 0.0) {
+            return;
+        }
+        for &(o, t) in &self.def.rules[rule].consequent {
+            if self.def.outputs[o].aggregation == SNorm::Max {
+                let a = &mut s.alpha[self.out_off[o] + t];
+                *a = a.max(degree);
+            } else {
+                s.contrib.push((o as u32, t as u32, degree));
+            }
+        }
+    }
+
+    fn activate_table(&self, s: &mut Scratch) {
+        let table = self.table.as_ref().unwrap();
+        let n = self.n_inputs();
+        if s.n_active.iter().any(|&k| k == 0) {
+            return;
+        }
+        s.odo.iter_mut().for_each(|c| *c = 0);
+        let conj = self.def.conjunction;
+        loop {
+            let mut cell = 0;
+            let mut degree = 1.0f64;
+            for i in 0..n {
+                let (t, m) = s.active[self.in_off[i] + s.odo[i]];
+                cell += t as usize * table.strides[i];
+                degree = if i == 0 { m } else { conj.apply(degree, m) };
+            }
+            let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
+            for k in a..b {
+                let r = table.rules[k] as usize;
+                self.fire(r, self.def.rules[r].weight * degree, s);
+            }
+            // Odometer over the active terms of each input.
+            let mut i = 0;
+            loop {
+                s.odo[i] += 1;
+                if s.odo[i] < s.n_active[i] {
+                    break;
+                }
+                s.odo[i] = 0;
+                i += 1;
+                if i == n {
+                    return;
+                }
+            }
+        }
+    }
+
+    fn activate_scan(&self, s: &mut Scratch) {
+        for (r, rule) in self.def.rules.iter().enumerate() {
+            let mut degree = match rule.connective {
+                Connective::And => 1.0,
+                Connective::Or => 0.0,
+            };
+            for (j, p) in rule.antecedent.iter().enumerate() {
+                let m = s.mu[self.in_off[p.input] + p.term];
+                let m = if p.negated { 1.0 - m } else { m };
+                degree = if j == 0 {
+                    m
+                } else {
+                    match rule.connective {
+                        Connective::And => self.def.conjunction.apply(degree, m),
+                        Connective::Or => self.def.disjunction.apply(degree, m),
+                    }
+                };
+            }
+            self.fire(r, rule.weight * degree, s);
+        }
+    }
+
+    fn defuzzify(&self, o: usize, s: &mut Scratch) -> f64 {
+        let var = &self.def.outputs[o];
+        let off = self.out_off[o];
+        let imp = self.def.implication;
+        let (lo, hi) = (var.min, var.max);
+        let max_agg = var.aggregation == SNorm::Max;
+        let (area, moment) = match var.defuzz {
+            Defuzz::Exact => {
+                s.pieces.clear();
+                if max_agg {
+                    for (k, &a) in s.alpha[off..off + var.terms.len()].iter().enumerate() {
+                        if a > 0.0 {
+                            let tz = self.out_tz[off + k].expect("validated: exact needs linear terms");
+                            defuzz::push_pieces(&mut s.pieces, tz, var.terms[k].height, a, imp, k as u32);
+                        }
+                    }
+                } else {
+                    for (g, &(co, t, a)) in s.contrib.iter().enumerate() {
+                        if co as usize == o {
+                            let t = t as usize;
+                            let tz = self.out_tz[off + t].expect("validated: exact needs linear terms");
+                            defuzz::push_pieces(&mut s.pieces, tz, var.terms[t].height, a, imp, g as u32);
+                        }
+                    }
+                }
+                defuzz::exact_integrals(lo, hi, var.aggregation, &s.pieces, &mut s.pts, &mut s.lines)
+            }
+            Defuzz::Midpoint(n) | Defuzz::Discrete(n) => {
+                let midpoint = matches!(var.defuzz, Defuzz::Midpoint(_));
+                let sums = |mu: &dyn Fn(f64) -> f64| {
+                    if midpoint { defuzz::midpoint_sums(lo, hi, n, mu) } else { defuzz::discrete_sums(lo, hi, n, mu) }
+                };
+                if max_agg {
+                    s.terms_on.clear();
+                    let alpha = &s.alpha[off..off + var.terms.len()];
+                    s.terms_on.extend((0..var.terms.len() as u32).filter(|&k| alpha[k as usize] > 0.0));
+                    let (terms_on, terms) = (&s.terms_on, &var.terms);
+                    if terms_on.is_empty() {
+                        (0.0, 0.0)
+                    } else {
+                        sums(&|x| {
+                            let mut mu = 0.0f64;
+                            for &k in terms_on {
+                                mu = mu.max(imp.apply(terms[k as usize].membership(x), alpha[k as usize]));
+                            }
+                            mu
+                        })
+                    }
+                } else {
+                    let (contrib, terms, agg) = (&s.contrib, &var.terms, var.aggregation);
+                    if !contrib.iter().any(|c| c.0 as usize == o) {
+                        (0.0, 0.0)
+                    } else {
+                        sums(&|x| {
+                            let mut mu = 0.0f64;
+                            for &(co, t, a) in contrib {
+                                if co as usize == o {
+                                    mu = agg.apply(mu, imp.apply(terms[t as usize].membership(x), a));
+                                }
+                            }
+                            mu
+                        })
+                    }
+                }
+            }
+        };
+        let value = if area > 0.0 && area.is_finite() {
+            let v = moment / area;
+            if var.lock_range { v.clamp(lo, hi) } else { v }
+        } else {
+            s.no_rule_count += 1;
+            match var.no_rule {
+                NoRule::Default => var.default,
+                NoRule::HoldPrevious => s.prev[o],
+                NoRule::MidRange => 0.5 * (lo + hi),
+            }
+        };
+        if !value.is_nan() {
+            s.prev[o] = value;
+        }
+        value
+    }
+}
+
+/// The table path applies when every rule is a complete AND rule naming each
+/// input exactly once without `not` (then its degree is the conjunction of the
+/// cell's memberships, whatever the term shapes).
+fn build_table(def: &EngineDef) -> Option<Table> {
+    let n = def.inputs.len();
+    let mut cells = 1usize;
+    let mut strides = vec![0; n];
+    for (i, v) in def.inputs.iter().enumerate().rev() {
+        strides[i] = cells;
+        cells = cells.checked_mul(v.terms.len())?;
+    }
+    if cells > MAX_TABLE_CELLS || def.rules.len() >= u32::MAX as usize {
+        return None;
+    }
+    let mut cell_of = Vec::with_capacity(def.rules.len());
+    for r in &def.rules {
+        if r.antecedent.len() != n || (n > 1 && r.connective != Connective::And) {
+            return None;
+        }
+        let mut seen = vec![false; n];
+        let mut cell = 0;
+        for p in &r.antecedent {
+            if p.negated || seen[p.input] {
+                return None;
+            }
+            seen[p.input] = true;
+            cell += p.term * strides[p.input];
+        }
+        cell_of.push(cell);
+    }
+    // Counting sort keeps rules in definition order inside each cell.
+    let mut start = vec![0u32; cells + 1];
+    for &c in &cell_of {
+        start[c + 1] += 1;
+    }
+    for c in 0..cells {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut rules = vec![0u32; def.rules.len()];
+    for (r, &c) in cell_of.iter().enumerate() {
+        rules[fill[c] as usize] = r as u32;
+        fill[c] += 1;
+    }
+    Some(Table { strides, start, rules })
+}
+
+/// Mean wall-clock nanoseconds per inference of `engine` over `rows` (each
+/// `n_inputs` long), best of `repeats` passes (≥ 1). For `itire bench`.
+pub fn bench_block(engine: &Engine, rows: &[Vec<f64>], repeats: usize) -> f64 {
+    let mut s = engine.scratch();
+    let mut out = vec![0.0; engine.n_outputs()];
+    let mut best = f64::INFINITY;
+    let mut sink = 0.0;
+    for _ in 0..repeats.max(1) {
+        let t0 = std::time::Instant::now();
+        for r in rows {
+            engine.eval(r, &mut s, &mut out);
+            sink += out[0];
+        }
+        let ns = t0.elapsed().as_nanos() as f64 / rows.len().max(1) as f64;
+        best = best.min(ns);
+    }
+    std::hint::black_box(sink);
+    best
+}
+
+/// Deterministic pseudo-random rows uniform in each input's range (for
+/// benchmarks and tests; splitmix64 so it needs no RNG state elsewhere).
+pub fn random_rows(engine: &Engine, n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut state = seed;
+    let mut next = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n).map(|_| engine.def().inputs.iter().map(|v| v.min + (v.max - v.min) * next()).collect()).collect()
+}

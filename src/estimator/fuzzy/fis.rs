@@ -1,0 +1,502 @@
+//! MATLAB / Octave `.fis` (Version 2.0 text format) import and export.
+//!
+//! Supported: `Type='mamdani'`, `AndMethod` min|prod, `OrMethod` max|probor,
+//! `ImpMethod` min|prod, `AggMethod` max|probor|sum, `DefuzzMethod='centroid'`,
+//! MF types trimf / trapmf / gaussmf / gbellmf, rules with don't-care (0),
+//! `not` (negative index), weights and AND (1) / OR (2) connectives, and
+//! fuzzylite's extension keys `LockRange`, `Default`, `LockPrevious`,
+//! `Enabled`. Anything else is an error naming file, line and keyword.
+//!
+//! A `.fis` carries no centroid resolution, so the imported defuzzifier is our
+//! `Exact` centroid when every output term is triangular/trapezoidal and
+//! MATLAB's 101-point discrete centroid otherwise. No-rule: the `Default`
+//! extension value, else NaN (fuzzylite's behaviour; MATLAB would use mid-range).
+
+use std::path::Path;
+
+use super::fll::parse_num;
+use super::fmt_num;
+use super::model::{
+    Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
+};
+use super::terms::{Mf, Term};
+use crate::error::InputError;
+
+#[derive(Clone, Copy, PartialEq)]
+enum Sec {
+    None,
+    System,
+    Input(usize),
+    Output(usize),
+    Rules,
+}
+
+struct VarBuild {
+    name: Option<String>,
+    range: Option<(f64, f64)>,
+    terms: Vec<(usize, Term)>,
+    lock_range: bool,
+    default: f64,
+    hold: bool,
+    line: usize,
+}
+
+impl VarBuild {
+    fn new(line: usize) -> Self {
+        VarBuild { name: None, range: None, terms: Vec::new(), lock_range: false, default: f64::NAN, hold: false, line }
+    }
+}
+
+/// Removes a `%` / `#` comment that is outside quotes.
+fn strip_comment(line: &str) -> &str {
+    let mut quoted = false;
+    for (i, c) in line.char_indices() {
+        match c {
+            '\'' => quoted = !quoted,
+            '%' | '#' if !quoted => return &line[..i],
+            _ => {}
+        }
+    }
+    line
+}
+
+fn unquote(v: &str) -> String {
+    v.trim().trim_matches('\'').to_string()
+}
+
+/// Parses FIS text; `file` is only used in error messages.
+pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
+    let err = |line: usize, key: &str, msg: String| InputError::new(file, msg).at_line(line).field(key);
+    let mut sec = Sec::None;
+    let mut name = String::new();
+    let mut conj = TNorm::Min;
+    let mut disj = SNorm::Max;
+    let mut imp = TNorm::Min;
+    let mut agg = SNorm::Max;
+    let mut counts: [Option<(usize, usize)>; 3] = [None; 3]; // NumInputs, NumOutputs, NumRules (value, line)
+    let mut have_type = false;
+    let mut inputs: Vec<Option<VarBuild>> = Vec::new();
+    let mut outputs: Vec<Option<VarBuild>> = Vec::new();
+    let mut rule_lines: Vec<(usize, String)> = Vec::new();
+    for (idx, raw) in text.lines().enumerate() {
+        let ln = idx + 1;
+        let line = strip_comment(raw).trim();
+        if line.is_empty() || line.starts_with("//") {
+            continue;
+        }
+        if line.starts_with('[') {
+            let Some(head) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) else {
+                return Err(err(ln, line, format!("malformed section header `{line}`")));
+            };
+            let number = |prefix: &str| head.strip_prefix(prefix).and_then(|n| n.parse::<usize>().ok()).filter(|&n| n >= 1);
+            sec = if head == "System" {
+                Sec::System
+            } else if head == "Rules" {
+                Sec::Rules
+            } else if let Some(n) = number("Input") {
+                if inputs.len() < n {
+                    inputs.resize_with(n, || None);
+                }
+                if inputs[n - 1].is_some() {
+                    return Err(err(ln, head, format!("section [{head}] appears twice")));
+                }
+                inputs[n - 1] = Some(VarBuild::new(ln));
+                Sec::Input(n - 1)
+            } else if let Some(n) = number("Output") {
+                if outputs.len() < n {
+                    outputs.resize_with(n, || None);
+                }
+                if outputs[n - 1].is_some() {
+                    return Err(err(ln, head, format!("section [{head}] appears twice")));
+                }
+                outputs[n - 1] = Some(VarBuild::new(ln));
+                Sec::Output(n - 1)
+            } else {
+                return Err(err(ln, head, format!("unknown section [{head}]")));
+            };
+            continue;
+        }
+        if sec == Sec::Rules {
+            rule_lines.push((ln, line.to_string()));
+            continue;
+        }
+        let Some((key, value)) = line.split_once('=') else {
+            return Err(err(ln, line, format!("expected `Key=Value`, found `{line}`")));
+        };
+        let (key, value) = (key.trim(), value.trim());
+        let int = |v: &str| v.parse::<usize>().map_err(|_| err(ln, key, format!("`{v}` is not a count")));
+        match sec {
+            Sec::None => return Err(err(ln, key, "key outside any section".into())),
+            Sec::Rules => unreachable!(),
+            Sec::System => match key {
+                "Name" => name = unquote(value),
+                "Type" => {
+                    let t = unquote(value);
+                    if !t.eq_ignore_ascii_case("mamdani") {
+                        return Err(err(ln, key, format!("FIS type `{t}` is not supported (only mamdani)")));
+                    }
+                    have_type = true;
+                }
+                "Version" => {}
+                "NumInputs" => counts[0] = Some((int(value)?, ln)),
+                "NumOutputs" => counts[1] = Some((int(value)?, ln)),
+                "NumRules" => counts[2] = Some((int(value)?, ln)),
+                "AndMethod" => {
+                    conj = match unquote(value).as_str() {
+                        "min" => TNorm::Min,
+                        "prod" => TNorm::Prod,
+                        m => return Err(err(ln, key, format!("AndMethod `{m}` is not supported (min, prod)"))),
+                    }
+                }
+                "OrMethod" => {
+                    disj = match unquote(value).as_str() {
+                        "max" => SNorm::Max,
+                        "probor" => SNorm::Probor,
+                        m => return Err(err(ln, key, format!("OrMethod `{m}` is not supported (max, probor)"))),
+                    }
+                }
+                "ImpMethod" => {
+                    imp = match unquote(value).as_str() {
+                        "min" => TNorm::Min,
+                        "prod" => TNorm::Prod,
+                        m => return Err(err(ln, key, format!("ImpMethod `{m}` is not supported (min, prod)"))),
+                    }
+                }
+                "AggMethod" => {
+                    agg = match unquote(value).as_str() {
+                        "max" => SNorm::Max,
+                        "probor" => SNorm::Probor,
+                        "sum" => SNorm::Sum,
+                        m => return Err(err(ln, key, format!("AggMethod `{m}` is not supported (max, probor, sum)"))),
+                    }
+                }
+                "DefuzzMethod" => {
+                    let m = unquote(value);
+                    if m != "centroid" {
+                        return Err(err(ln, key, format!("DefuzzMethod `{m}` is not supported (only centroid)")));
+                    }
+                }
+                _ => return Err(err(ln, key, format!("unknown [System] key `{key}`"))),
+            },
+            Sec::Input(i) | Sec::Output(i) => {
+                let is_out = matches!(sec, Sec::Output(_));
+                let v = if is_out { outputs[i].as_mut() } else { inputs[i].as_mut() }.unwrap();
+                let flag = |v: &str| match v {
+                    "1" | "true" => Ok(true),
+                    "0" | "false" => Ok(false),
+                    _ => Err(err(ln, key, format!("expected 0 or 1, found `{v}`"))),
+                };
+                match key {
+                    "Name" => v.name = Some(unquote(value)),
+                    "Range" => v.range = Some(parse_range(value).map_err(|m| err(ln, key, m))?),
+                    "NumMFs" => {
+                        int(value)?;
+                    }
+                    "LockRange" => v.lock_range = flag(value)?,
+                    "Enabled" => {
+                        if !flag(value)? {
+                            return Err(err(ln, key, "disabled variables are not supported".into()));
+                        }
+                    }
+                    "Default" if is_out => v.default = parse_num(value).map_err(|m| err(ln, key, m))?,
+                    "LockPrevious" | "LockValid" if is_out => v.hold = flag(value)?,
+                    _ if key.starts_with("MF") => {
+                        let k = key[2..]
+                            .parse::<usize>()
+                            .ok()
+                            .filter(|&k| k >= 1)
+                            .ok_or_else(|| err(ln, key, format!("bad MF key `{key}`")))?;
+                        if v.terms.iter().any(|(j, _)| *j == k) {
+                            return Err(err(ln, key, format!("{key} defined twice")));
+                        }
+                        v.terms.push((k, parse_mf(value).map_err(|m| err(ln, key, m))?));
+                    }
+                    _ => return Err(err(ln, key, format!("unknown variable key `{key}`"))),
+                }
+            }
+        }
+    }
+    if !have_type {
+        return Err(InputError::new(file, "missing [System] Type").field("Type"));
+    }
+    let finish = |list: Vec<Option<VarBuild>>, what: &str| -> Result<Vec<VarBuild>, InputError> {
+        list.into_iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let v = v.ok_or_else(|| InputError::new(file, format!("section [{what}{}] is missing", i + 1)))?;
+                if v.name.is_none() {
+                    return Err(err(v.line, "Name", format!("[{what}{}] has no Name", i + 1)));
+                }
+                if v.range.is_none() {
+                    return Err(err(v.line, "Range", format!("[{what}{}] has no Range", i + 1)));
+                }
+                Ok(v)
+            })
+            .collect()
+    };
+    let inputs = finish(inputs, "Input")?;
+    let outputs = finish(outputs, "Output")?;
+    let terms = |mut t: Vec<(usize, Term)>, line: usize| -> Result<Vec<Term>, InputError> {
+        t.sort_by_key(|(k, _)| *k);
+        for (j, (k, _)) in t.iter().enumerate() {
+            if *k != j + 1 {
+                return Err(err(line, &format!("MF{}", j + 1), format!("MF{} is missing", j + 1)));
+            }
+        }
+        Ok(t.into_iter().map(|(_, t)| t).collect())
+    };
+    let mut def = EngineDef {
+        name,
+        inputs: Vec::new(),
+        outputs: Vec::new(),
+        rules: Vec::new(),
+        conjunction: conj,
+        disjunction: disj,
+        implication: imp,
+    };
+    for v in inputs {
+        let (min, max) = v.range.unwrap();
+        def.inputs.push(InputVariable {
+            name: v.name.unwrap(),
+            min,
+            max,
+            lock_range: v.lock_range,
+            terms: terms(v.terms, v.line)?,
+        });
+    }
+    for v in outputs {
+        let (min, max) = v.range.unwrap();
+        let terms = terms(v.terms, v.line)?;
+        let defuzz = if terms.iter().all(|t| t.mf.is_piecewise_linear()) { Defuzz::Exact } else { Defuzz::MATLAB };
+        def.outputs.push(OutputVariable {
+            name: v.name.unwrap(),
+            min,
+            max,
+            lock_range: v.lock_range,
+            terms,
+            aggregation: agg,
+            defuzz,
+            no_rule: if v.hold { NoRule::HoldPrevious } else { NoRule::Default },
+            default: v.default,
+        });
+    }
+    let declared = [def.inputs.len(), def.outputs.len()];
+    for (k, what) in ["NumInputs", "NumOutputs"].iter().enumerate() {
+        if let Some((n, ln)) = counts[k]
+            && n != declared[k]
+        {
+            return Err(err(ln, what, format!("{what}={n} but {} sections found", declared[k])));
+        }
+    }
+    for (ln, text) in &rule_lines {
+        def.rules.push(parse_rule(text, &def).map_err(|(kw, m)| err(*ln, &kw, m))?);
+    }
+    if let Some((n, ln)) = counts[2]
+        && n != def.rules.len()
+    {
+        return Err(err(ln, "NumRules", format!("NumRules={n} but {} rules found", def.rules.len())));
+    }
+    def.validate().map_err(|m| InputError::new(file, m))?;
+    Ok(def)
+}
+
+/// Reads and parses a `.fis` file.
+pub fn read(path: &Path) -> crate::Result<EngineDef> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+    Ok(parse(&text, path)?)
+}
+
+fn parse_vector(v: &str) -> Result<Vec<f64>, String> {
+    let inner = v
+        .trim()
+        .strip_prefix('[')
+        .and_then(|s| s.strip_suffix(']'))
+        .ok_or_else(|| format!("expected `[numbers]`, found `{v}`"))?;
+    inner.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).map(parse_num).collect()
+}
+
+fn parse_range(v: &str) -> Result<(f64, f64), String> {
+    match parse_vector(v)?.as_slice() {
+        [a, b] => Ok((*a, *b)),
+        _ => Err(format!("expected `[min max]`, found `{v}`")),
+    }
+}
+
+/// `'name':'type',[params]`.
+fn parse_mf(v: &str) -> Result<Term, String> {
+    let (name, rest) = v.split_once(':').ok_or_else(|| format!("expected `'name':'type',[params]`, found `{v}`"))?;
+    let (kind, params) = rest.split_once(',').ok_or_else(|| format!("expected `'type',[params]`, found `{rest}`"))?;
+    let (name, kind) = (unquote(name), unquote(kind));
+    let p = parse_vector(params)?;
+    let mf = match (kind.as_str(), p.as_slice()) {
+        ("trimf", &[a, b, c]) => Mf::Triangle { a, b, c },
+        ("trapmf", &[a, b, c, d]) => Mf::Trapezoid { a, b, c, d },
+        ("gaussmf", &[sd, mean]) => Mf::Gaussian { mean, sd },
+        ("gbellmf", &[width, slope, center]) => Mf::Bell { center, width, slope },
+        ("trimf" | "trapmf" | "gaussmf" | "gbellmf", p) => {
+            return Err(format!("MF `{name}`: {kind} with {} parameters", p.len()));
+        }
+        _ => return Err(format!("MF `{name}`: membership type `{kind}` is not supported")),
+    };
+    let t = Term::new(name, mf);
+    t.validate()?;
+    Ok(t)
+}
+
+/// `i1 … iN, o1 … oM (w) : c`; errors return `(keyword, message)`.
+fn parse_rule(text: &str, def: &EngineDef) -> Result<Rule, (String, String)> {
+    let e = |kw: &str, m: String| (kw.to_string(), m);
+    let (ante, rest) = text.split_once(',').ok_or_else(|| e("rule", format!("expected `inputs, outputs (w) : c`, found `{text}`")))?;
+    let (cons, rest) = rest.split_once('(').ok_or_else(|| e("rule", "missing `(weight)`".into()))?;
+    let (w, conn) = rest.split_once(')').ok_or_else(|| e("rule", "missing `)`".into()))?;
+    let conn = conn.trim().strip_prefix(':').ok_or_else(|| e("rule", "missing `: connective`".into()))?.trim();
+    let connective = match parse_num(conn) {
+        Ok(c) if c == 1.0 => Connective::And,
+        Ok(c) if c == 2.0 => Connective::Or,
+        _ => return Err(e("connective", format!("connective `{conn}` must be 1 (and) or 2 (or)"))),
+    };
+    let weight = parse_num(w).map_err(|m| e("weight", m))?;
+    let nums = |s: &str| -> Result<Vec<f64>, (String, String)> {
+        s.split_whitespace().map(|t| parse_num(t).map_err(|m| e("rule", m))).collect()
+    };
+    let (a, c) = (nums(ante)?, nums(cons)?);
+    if a.len() != def.inputs.len() {
+        return Err(e("rule", format!("{} antecedent indices for {} inputs", a.len(), def.inputs.len())));
+    }
+    if c.len() != def.outputs.len() {
+        return Err(e("rule", format!("{} consequent indices for {} outputs", c.len(), def.outputs.len())));
+    }
+    let index = |x: f64, n: usize, what: &str| -> Result<usize, (String, String)> {
+        let k = x.abs();
+        if k.fract() != 0.0 {
+            return Err(e("hedge", format!("{what} index {x}: hedges (fractional indices) are not supported")));
+        }
+        let k = k as usize;
+        if k > n {
+            return Err(e("rule", format!("{what} index {x} exceeds its {n} MFs")));
+        }
+        Ok(k)
+    };
+    let mut antecedent = Vec::new();
+    for (i, &x) in a.iter().enumerate() {
+        let k = index(x, def.inputs[i].terms.len(), &format!("input {}", i + 1))?;
+        if k > 0 {
+            antecedent.push(Proposition { input: i, term: k - 1, negated: x < 0.0 });
+        }
+    }
+    let mut consequent = Vec::new();
+    for (o, &x) in c.iter().enumerate() {
+        if x < 0.0 {
+            return Err(e("rule", format!("negated consequent {x} is not supported")));
+        }
+        let k = index(x, def.outputs[o].terms.len(), &format!("output {}", o + 1))?;
+        if k > 0 {
+            consequent.push((o, k - 1));
+        }
+    }
+    Ok(Rule { antecedent, connective, consequent, weight })
+}
+
+fn mf_line(k: usize, t: &Term) -> Result<String, String> {
+    if t.height != 1.0 {
+        return Err(format!("term `{}`: heights other than 1 cannot be written to FIS", t.name));
+    }
+    if t.name.contains('\'') {
+        return Err(format!("term name `{}` cannot be written to FIS", t.name));
+    }
+    let (kind, p) = match t.mf {
+        Mf::Triangle { a, b, c } => ("trimf", vec![a, b, c]),
+        Mf::Trapezoid { a, b, c, d } => ("trapmf", vec![a, b, c, d]),
+        Mf::Gaussian { mean, sd } => ("gaussmf", vec![sd, mean]),
+        Mf::Bell { center, width, slope } => ("gbellmf", vec![width, slope, center]),
+    };
+    let p: Vec<String> = p.into_iter().map(fmt_num).collect();
+    Ok(format!("MF{k}='{}':'{kind}',[{}]", t.name, p.join(" ")))
+}
+
+/// FIS (Version 2.0) text for `def`, numbers in shortest round-trip form.
+/// Fails when the engine uses what FIS cannot say (per-output aggregation,
+/// an input named twice in a rule, term heights).
+pub fn to_string(def: &EngineDef) -> Result<String, String> {
+    use std::fmt::Write;
+    let agg = def.outputs[0].aggregation;
+    if def.outputs.iter().any(|o| o.aggregation != agg) {
+        return Err("outputs with different aggregation cannot be written to FIS".into());
+    }
+    if def.disjunction == SNorm::Sum {
+        return Err("sum cannot be a FIS OrMethod".into());
+    }
+    let tn = |t: TNorm| if t == TNorm::Min { "min" } else { "prod" };
+    let sn = |s: SNorm| match s {
+        SNorm::Max => "max",
+        SNorm::Probor => "probor",
+        SNorm::Sum => "sum",
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "[System]");
+    let _ = writeln!(s, "Name='{}'", def.name.replace('\'', ""));
+    let _ = writeln!(s, "Type='mamdani'");
+    let _ = writeln!(s, "Version=2.0");
+    let _ = writeln!(s, "NumInputs={}", def.inputs.len());
+    let _ = writeln!(s, "NumOutputs={}", def.outputs.len());
+    let _ = writeln!(s, "NumRules={}", def.rules.len());
+    let _ = writeln!(s, "AndMethod='{}'", tn(def.conjunction));
+    let _ = writeln!(s, "OrMethod='{}'", sn(def.disjunction));
+    let _ = writeln!(s, "ImpMethod='{}'", tn(def.implication));
+    let _ = writeln!(s, "AggMethod='{}'", sn(agg));
+    let _ = writeln!(s, "DefuzzMethod='centroid'");
+    for (i, v) in def.inputs.iter().enumerate() {
+        let _ = writeln!(s, "\n[Input{}]", i + 1);
+        let _ = writeln!(s, "Name='{}'", v.name);
+        let _ = writeln!(s, "Range=[{} {}]", fmt_num(v.min), fmt_num(v.max));
+        let _ = writeln!(s, "NumMFs={}", v.terms.len());
+        for (k, t) in v.terms.iter().enumerate() {
+            let _ = writeln!(s, "{}", mf_line(k + 1, t)?);
+        }
+        if v.lock_range {
+            let _ = writeln!(s, "LockRange=1");
+        }
+    }
+    for (o, v) in def.outputs.iter().enumerate() {
+        let _ = writeln!(s, "\n[Output{}]", o + 1);
+        let _ = writeln!(s, "Name='{}'", v.name);
+        let _ = writeln!(s, "Range=[{} {}]", fmt_num(v.min), fmt_num(v.max));
+        let _ = writeln!(s, "NumMFs={}", v.terms.len());
+        for (k, t) in v.terms.iter().enumerate() {
+            let _ = writeln!(s, "{}", mf_line(k + 1, t)?);
+        }
+        // fuzzylite's extension keys, only when they say something.
+        if v.lock_range {
+            let _ = writeln!(s, "LockRange=1");
+        }
+        let default = if v.no_rule == NoRule::MidRange { 0.5 * (v.min + v.max) } else { v.default };
+        if !default.is_nan() {
+            let _ = writeln!(s, "Default={}", fmt_num(default));
+        }
+        if v.no_rule == NoRule::HoldPrevious {
+            let _ = writeln!(s, "LockPrevious=1");
+        }
+    }
+    let _ = writeln!(s, "\n[Rules]");
+    for (r, rule) in def.rules.iter().enumerate() {
+        let mut ante = vec![0i64; def.inputs.len()];
+        for p in &rule.antecedent {
+            if ante[p.input] != 0 {
+                return Err(format!("rule {}: input `{}` appears twice", r + 1, def.inputs[p.input].name));
+            }
+            let k = p.term as i64 + 1;
+            ante[p.input] = if p.negated { -k } else { k };
+        }
+        let mut cons = vec![0i64; def.outputs.len()];
+        for &(o, t) in &rule.consequent {
+            if cons[o] != 0 {
+                return Err(format!("rule {}: output `{}` appears twice", r + 1, def.outputs[o].name));
+            }
+            cons[o] = t as i64 + 1;
+        }
+        let join = |v: &[i64]| v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(" ");
+        let c = if rule.connective == Connective::And { 1 } else { 2 };
+        let _ = writeln!(s, "{}, {} ({}) : {c}", join(&ante), join(&cons), fmt_num(rule.weight));
+    }
+    Ok(s)
+}

@@ -1,0 +1,275 @@
+//! The plain-data description of a Mamdani system (what `.fis` / `.fll` files
+//! hold). `Engine::new` validates and compiles it for fast evaluation.
+
+use super::terms::Term;
+
+/// Conjunction / implication operator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TNorm {
+    /// `min(a, b)` (MATLAB `min`, fuzzylite `Minimum`).
+    Min,
+    /// `a·b` (MATLAB `prod`, fuzzylite `AlgebraicProduct`).
+    Prod,
+}
+
+impl TNorm {
+    #[inline]
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        match self {
+            TNorm::Min => a.min(b),
+            TNorm::Prod => a * b,
+        }
+    }
+}
+
+/// Disjunction / aggregation operator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SNorm {
+    /// `max(a, b)` (MATLAB `max`, fuzzylite `Maximum`).
+    Max,
+    /// `a + b − a·b` (MATLAB `probor`, fuzzylite `AlgebraicSum`).
+    Probor,
+    /// `a + b` (MATLAB `sum`, fuzzylite `UnboundedSum`); aggregation only.
+    Sum,
+}
+
+impl SNorm {
+    #[inline]
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        match self {
+            SNorm::Max => a.max(b),
+            SNorm::Probor => a + b - a * b,
+            SNorm::Sum => a + b,
+        }
+    }
+}
+
+/// How an output's aggregated fuzzy set becomes a number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Defuzz {
+    /// Analytic centroid of the piecewise-linear aggregate over the output range
+    /// (piecewise-polynomial with exact Gauss–Legendre for probor aggregation).
+    /// Needs triangular / trapezoidal output terms.
+    Exact,
+    /// fuzzylite's rule: `N` samples at `min + (i + ½)·(max − min)/N`.
+    Midpoint(usize),
+    /// MATLAB's rule: `N` samples from `min` to `max`, endpoints included (N = 101).
+    Discrete(usize),
+}
+
+impl Defuzz {
+    /// MATLAB's default `NumSamplePoints`.
+    pub const MATLAB: Defuzz = Defuzz::Discrete(101);
+
+    /// Parses `exact`, `midpoint:N`, `matlab` or `discrete:N`.
+    pub fn parse(s: &str) -> Result<Defuzz, String> {
+        let s = s.trim();
+        let n = |v: &str, min: usize| -> Result<usize, String> {
+            match v.trim().parse::<usize>() {
+                Ok(n) if n >= min => Ok(n),
+                _ => Err(format!("`{s}`: the resolution must be an integer ≥ {min}")),
+            }
+        };
+        match s.split_once(':') {
+            None if s.eq_ignore_ascii_case("exact") => Ok(Defuzz::Exact),
+            None if s.eq_ignore_ascii_case("matlab") => Ok(Defuzz::MATLAB),
+            Some((k, v)) if k.eq_ignore_ascii_case("midpoint") => Ok(Defuzz::Midpoint(n(v, 1)?)),
+            Some((k, v)) if k.eq_ignore_ascii_case("discrete") => Ok(Defuzz::Discrete(n(v, 2)?)),
+            _ => Err(format!("unknown defuzzifier `{s}` (expected exact, midpoint:N, matlab or discrete:N)")),
+        }
+    }
+}
+
+/// What an output reports when no rule fired (aggregated area is zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NoRule {
+    /// The output's `default` value (NaN by default: fuzzylite's behaviour).
+    Default,
+    /// The last valid value of this output (fuzzylite `lock-previous`); the
+    /// `default` value until one exists. The state lives in the `Scratch`.
+    HoldPrevious,
+    /// `(min + max) / 2` (MATLAB's behaviour).
+    MidRange,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputVariable {
+    pub name: String,
+    pub min: f64,
+    pub max: f64,
+    /// Clamp the input to `[min, max]` before fuzzification (fuzzylite `lock-range`).
+    pub lock_range: bool,
+    pub terms: Vec<Term>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputVariable {
+    pub name: String,
+    pub min: f64,
+    pub max: f64,
+    /// Clamp the defuzzified value to `[min, max]`.
+    pub lock_range: bool,
+    pub terms: Vec<Term>,
+    pub aggregation: SNorm,
+    pub defuzz: Defuzz,
+    pub no_rule: NoRule,
+    /// Value for `NoRule::Default` (and `HoldPrevious` before any valid value).
+    pub default: f64,
+}
+
+/// `input is [not] term`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Proposition {
+    pub input: usize,
+    pub term: usize,
+    pub negated: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Connective {
+    And,
+    Or,
+}
+
+/// `if p1 <conn> p2 … then out_j is term_j … with weight`. An input absent from
+/// the antecedent is "don't care".
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rule {
+    pub antecedent: Vec<Proposition>,
+    pub connective: Connective,
+    /// `(output index, term index)`.
+    pub consequent: Vec<(usize, usize)>,
+    pub weight: f64,
+}
+
+impl Rule {
+    /// A complete AND rule: `terms[i]` is the term of input `i`.
+    pub fn grid(terms: &[usize], output: usize, out_term: usize, weight: f64) -> Rule {
+        Rule {
+            antecedent: terms
+                .iter()
+                .enumerate()
+                .map(|(input, &term)| Proposition { input, term, negated: false })
+                .collect(),
+            connective: Connective::And,
+            consequent: vec![(output, out_term)],
+            weight,
+        }
+    }
+}
+
+/// A whole single-rule-block Mamdani system.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineDef {
+    pub name: String,
+    pub inputs: Vec<InputVariable>,
+    pub outputs: Vec<OutputVariable>,
+    pub rules: Vec<Rule>,
+    pub conjunction: TNorm,
+    pub disjunction: SNorm,
+    pub implication: TNorm,
+}
+
+impl EngineDef {
+    /// Sets the defuzzifier of every output.
+    pub fn set_defuzz(&mut self, d: Defuzz) {
+        for o in &mut self.outputs {
+            o.defuzz = d;
+        }
+    }
+
+    /// Sets the no-rule policy of every output (`default` is kept unless given).
+    pub fn set_no_rule(&mut self, policy: NoRule, default: Option<f64>) {
+        for o in &mut self.outputs {
+            o.no_rule = policy;
+            if let Some(v) = default {
+                o.default = v;
+            }
+        }
+    }
+
+    /// Structural checks; the message names the offending item.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.inputs.is_empty() || self.outputs.is_empty() {
+            return Err("an engine needs at least one input and one output".into());
+        }
+        let mut names: Vec<&str> = Vec::new();
+        let ranged = |name: &str, min: f64, max: f64| {
+            if min.is_finite() && max.is_finite() && min < max {
+                Ok(())
+            } else {
+                Err(format!("variable `{name}`: range [{min}, {max}] must be finite with min < max"))
+            }
+        };
+        for v in &self.inputs {
+            ranged(&v.name, v.min, v.max)?;
+            check_terms(&v.name, &v.terms)?;
+            names.push(&v.name);
+        }
+        for v in &self.outputs {
+            ranged(&v.name, v.min, v.max)?;
+            check_terms(&v.name, &v.terms)?;
+            names.push(&v.name);
+            match v.defuzz {
+                Defuzz::Exact => {
+                    if let Some(t) = v.terms.iter().find(|t| !t.mf.is_piecewise_linear()) {
+                        return Err(format!(
+                            "output `{}`: exact centroid needs triangular/trapezoidal terms, `{}` is not \
+                             (use midpoint:N or matlab)",
+                            v.name, t.name
+                        ));
+                    }
+                }
+                Defuzz::Midpoint(n) if n < 1 => return Err(format!("output `{}`: resolution 0", v.name)),
+                Defuzz::Discrete(n) if n < 2 => return Err(format!("output `{}`: discrete needs ≥ 2 points", v.name)),
+                _ => {}
+            }
+            if v.default.is_infinite() {
+                return Err(format!("output `{}`: default value must be finite or NaN", v.name));
+            }
+        }
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!("variable name `{}` is used twice", w[0]));
+        }
+        for (r, rule) in self.rules.iter().enumerate() {
+            let n = r + 1;
+            if rule.antecedent.is_empty() {
+                return Err(format!("rule {n}: empty antecedent"));
+            }
+            if rule.consequent.is_empty() {
+                return Err(format!("rule {n}: no consequent"));
+            }
+            if !(rule.weight.is_finite() && rule.weight >= 0.0) {
+                return Err(format!("rule {n}: weight {} must be finite and ≥ 0", rule.weight));
+            }
+            for p in &rule.antecedent {
+                let v = self.inputs.get(p.input).ok_or_else(|| format!("rule {n}: input {} missing", p.input))?;
+                if p.term >= v.terms.len() {
+                    return Err(format!("rule {n}: input `{}` has no term {}", v.name, p.term + 1));
+                }
+            }
+            for &(o, t) in &rule.consequent {
+                let v = self.outputs.get(o).ok_or_else(|| format!("rule {n}: output {o} missing"))?;
+                if t >= v.terms.len() {
+                    return Err(format!("rule {n}: output `{}` has no term {}", v.name, t + 1));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_terms(var: &str, terms: &[Term]) -> Result<(), String> {
+    if terms.is_empty() {
+        return Err(format!("variable `{var}` has no terms"));
+    }
+    for (i, t) in terms.iter().enumerate() {
+        t.validate().map_err(|e| format!("variable `{var}`: {e}"))?;
+        if terms[..i].iter().any(|u| u.name == t.name) {
+            return Err(format!("variable `{var}`: term `{}` defined twice", t.name));
+        }
+    }
+    Ok(())
+}

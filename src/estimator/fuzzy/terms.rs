@@ -1,0 +1,148 @@
+//! Membership functions (linguistic terms).
+//!
+//! Triangles and trapezoids are the native, piecewise-linear shapes (the exact
+//! centroid needs them on outputs). Gaussian and generalised-bell shapes exist
+//! so that imported MATLAB / fuzzylite engines can be evaluated.
+
+/// The shape of a membership function, with fuzzylite's parameter order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mf {
+    /// Vertices `a ≤ b ≤ c`, peak at `b`.
+    Triangle { a: f64, b: f64, c: f64 },
+    /// Vertices `a ≤ b ≤ c ≤ d`, plateau on `[b, c]`.
+    Trapezoid { a: f64, b: f64, c: f64, d: f64 },
+    /// `exp(-(x-mean)²/(2 sd²))`.
+    Gaussian { mean: f64, sd: f64 },
+    /// `1 / (1 + |(x-center)/width|^(2 slope))` (MATLAB `gbellmf [width slope center]`).
+    Bell { center: f64, width: f64, slope: f64 },
+}
+
+/// A named term: a shape scaled by `height` (1 unless the file says otherwise).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Term {
+    pub name: String,
+    pub mf: Mf,
+    pub height: f64,
+}
+
+impl Term {
+    pub fn new(name: impl Into<String>, mf: Mf) -> Self {
+        Term { name: name.into(), mf, height: 1.0 }
+    }
+
+    pub fn triangle(name: impl Into<String>, a: f64, b: f64, c: f64) -> Self {
+        Term::new(name, Mf::Triangle { a, b, c })
+    }
+
+    pub fn trapezoid(name: impl Into<String>, a: f64, b: f64, c: f64, d: f64) -> Self {
+        Term::new(name, Mf::Trapezoid { a, b, c, d })
+    }
+
+    /// Membership degree at `x`. A NaN input belongs to no term (degree 0),
+    /// so it can never fire a rule.
+    #[inline]
+    pub fn membership(&self, x: f64) -> f64 {
+        if x.is_nan() {
+            return 0.0;
+        }
+        self.height * self.mf.membership(x)
+    }
+
+    /// The term as a trapezoid `(a, b, c, d)` if it is piecewise linear.
+    #[inline]
+    pub fn as_trapezoid(&self) -> Option<[f64; 4]> {
+        self.mf.as_trapezoid()
+    }
+
+    /// Checks the parameters; the message names what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |v: &[f64]| v.iter().all(|p| p.is_finite());
+        let ok = match self.mf {
+            Mf::Triangle { a, b, c } => finite(&[a, b, c]) && a <= b && b <= c && a < c,
+            Mf::Trapezoid { a, b, c, d } => finite(&[a, b, c, d]) && a <= b && b <= c && c <= d && a < d,
+            Mf::Gaussian { mean, sd } => finite(&[mean, sd]) && sd > 0.0,
+            Mf::Bell { center, width, slope } => finite(&[center, width, slope]) && width != 0.0,
+        };
+        if !ok {
+            return Err(format!("term `{}`: invalid parameters {:?}", self.name, self.mf));
+        }
+        if !(self.height.is_finite() && self.height > 0.0 && self.height <= 1.0) {
+            return Err(format!("term `{}`: height {} must be in (0, 1]", self.name, self.height));
+        }
+        Ok(())
+    }
+}
+
+impl Mf {
+    /// Unit-height membership (exact arithmetic, no tolerance at the vertices).
+    #[inline]
+    pub fn membership(&self, x: f64) -> f64 {
+        match *self {
+            Mf::Triangle { a, b, c } => {
+                if x < a || x > c {
+                    0.0
+                } else if x == b {
+                    1.0
+                } else if x < b {
+                    (x - a) / (b - a)
+                } else {
+                    (c - x) / (c - b)
+                }
+            }
+            Mf::Trapezoid { a, b, c, d } => {
+                if x < a || x > d {
+                    0.0
+                } else if x < b {
+                    ((x - a) / (b - a)).min(1.0)
+                } else if x <= c {
+                    1.0
+                } else if x < d {
+                    (d - x) / (d - c)
+                } else {
+                    0.0
+                }
+            }
+            Mf::Gaussian { mean, sd } => (-(x - mean) * (x - mean) / (2.0 * sd * sd)).exp(),
+            Mf::Bell { center, width, slope } => 1.0 / (1.0 + ((x - center) / width).abs().powf(2.0 * slope)),
+        }
+    }
+
+    #[inline]
+    pub fn as_trapezoid(&self) -> Option<[f64; 4]> {
+        match *self {
+            Mf::Triangle { a, b, c } => Some([a, b, b, c]),
+            Mf::Trapezoid { a, b, c, d } => Some([a, b, c, d]),
+            _ => None,
+        }
+    }
+
+    /// True for shapes the exact centroid can integrate in closed form.
+    pub fn is_piecewise_linear(&self) -> bool {
+        self.as_trapezoid().is_some()
+    }
+}
+
+/// `n` uniform triangles forming a strong partition of `[lo, hi]` (memberships
+/// sum to 1 everywhere in the range). The end triangles extend one spacing past
+/// the range so the end terms are 1 at the range ends, as in the seed's
+/// normalised [-1, 1] variables. `n ≥ 2`.
+pub fn uniform_partition(prefix: &str, n: usize, lo: f64, hi: f64) -> Vec<Term> {
+    assert!(n >= 2, "a partition needs at least two terms");
+    let step = (hi - lo) / (n - 1) as f64;
+    // Centres computed from the ends (not by accumulation) so both ends are exact.
+    let centre = |j: isize| {
+        if j == (n - 1) as isize {
+            hi
+        } else {
+            lo + j as f64 * step
+        }
+    };
+    (0..n as isize)
+        .map(|j| {
+            let b = centre(j);
+            let a = if j == 0 { lo - step } else { centre(j - 1) };
+            let c = if j == (n - 1) as isize { hi + step } else { centre(j + 1) };
+            Term::triangle(format!("{prefix}{j}"), a, b, c)
+        })
+        .collect()
+}
