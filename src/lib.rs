@@ -4,11 +4,21 @@
 //! master (driver → vehicle → per-wheel intelligent tire → estimator) → metrics
 //! and recorders.
 
+pub mod bench;
+pub mod calibrate;
+pub mod cosim;
 pub mod error;
 pub mod estimator;
+pub mod fit;
 pub mod maneuver;
+pub mod metrics;
+pub mod plots;
+pub mod record;
+pub mod rig;
 pub mod rng;
+pub mod scenario;
 pub mod sensor;
+pub mod sweep;
 pub mod tire;
 pub mod types;
 pub mod vehicle;

@@ -1,11 +1,22 @@
 //! The `itire` command line: parses arguments, calls the library, maps errors
 //! to exit codes (2 bad input, 3 simulation blow-up, 1 failed gate).
 
-use clap::{Parser, Subcommand};
-use itire::Error;
+use clap::{Args, Parser, Subcommand};
+use itire::error::{Error, Result, write_atomic};
+use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
+use itire::sweep::{self, SweepSpec};
+use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "itire", version, about = "Co-simulation testbed for strain-based intelligent tires")]
+#[command(
+    name = "itire",
+    version,
+    about = "Co-simulation testbed for strain-based intelligent tires",
+    long_about = "itire drives a Formula-3-like car (rapier3d-f64, Magic Formula tires) through DLC, LC, \
+ISO 3888-2 and FMVSS 126 sine-with-dwell maneuvers, synthesizes the inner-liner strain gauges of each tire, \
+extracts the seed paper's eight features per passage and runs the calibrated four-block fuzzy estimator in \
+the loop. `itire sweep` reproduces the seed's Tables 1 and 3."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -13,25 +24,184 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the seed's validation sweep (DLC, LC, SWD × 30, 50, 80 km/h) and print Tables 1 and 3.
+    Sweep(SweepArgs),
+    /// Join the JSON parts of a sharded sweep (`sweep --shard i/n --json`).
+    Merge(MergeArgs),
+    /// Run one scenario headless.
+    Run(RunArgs),
+    /// Run the virtual indoor tire rig and fit the feature trends.
+    Rig(itire::calibrate::RigArgs),
+    /// Calibrate the estimator from rig data and write its .fis blocks and manifest.
+    Calibrate(itire::calibrate::CalibrateArgs),
     /// Evaluate one Magic Formula operating point of a .tir file.
     Tire(itire::tire::cli::TireArgs),
     /// Fuzzy engine tools (.fis / .fll).
     #[command(subcommand)]
     Fuzzy(itire::estimator::cli::FuzzyCommand),
+    /// Speed benchmarks (ratios against a baseline measured in the same process).
+    Bench(itire::bench::BenchArgs),
+}
+
+#[derive(Debug, Args)]
+struct SweepArgs {
+    /// Maneuvers (names of files in maneuvers/, or paths), comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "dlc,lc,swd")]
+    maneuvers: Vec<String>,
+    /// Entry speeds [km/h], comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "30,50,80")]
+    speeds: Vec<f64>,
+    /// Vehicle file (default: the built-in F3-like car).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Seed of every random stream (sensor noise, tire-to-tire variation).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Parallel runs (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Print the numbers as one JSON object instead of Markdown.
+    #[arg(long)]
+    json: bool,
+    /// Exit with code 1 when an accuracy gate fails.
+    #[arg(long)]
+    gate: bool,
+    /// Run only the i-th of n slices of the sweep, e.g. `--shard 2/3`.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Sensor preset override: `modern` (20 kHz) or `seed-daq` (1 kHz).
+    #[arg(long)]
+    sensor: Option<String>,
+    /// Write PNG figures like the seed's Figures 11, 12 and 14 into this folder.
+    #[arg(long)]
+    plots: Option<PathBuf>,
+    /// Also write the JSON report to this file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct MergeArgs {
+    /// JSON parts written by `itire sweep --shard i/n --json`.
+    parts: Vec<PathBuf>,
+    #[arg(long)]
+    json: bool,
+    #[arg(long)]
+    gate: bool,
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// Maneuver file (or a built-in name: dlc, lc, swd, iso3888-2).
+    maneuver: String,
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Entry speed [km/h] (default: the maneuver's).
+    #[arg(long = "speed-kmh")]
+    speed_kmh: Option<f64>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write time series (car state, driver inputs, per-wheel TireState and estimate) as CSV here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Sensor preset override: `modern` or `seed-daq`.
+    #[arg(long)]
+    sensor: Option<String>,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || Error::usage(format!("--shard `{s}`: expected i/n with 1 ≤ i ≤ n"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+fn cmd_sweep(a: &SweepArgs) -> Result<()> {
+    let spec = SweepSpec {
+        maneuvers: a.maneuvers.clone(),
+        speeds_kmh: a.speeds.clone(),
+        vehicle: a.vehicle.clone().unwrap_or_else(default_vehicle_path),
+        seed: a.seed,
+        sensor_preset: a.sensor.clone(),
+        shard: a.shard.as_deref().map(parse_shard).transpose()?,
+        trace_every: a.plots.as_ref().map(|_| 10),
+    };
+    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let started = std::time::Instant::now();
+    let outcome = sweep::run(&spec, jobs, !a.json)?;
+    let report = &outcome.report;
+    let json = serde_json::to_string_pretty(report).map_err(|e| Error::Other(e.to_string()))?;
+    if let Some(path) = &a.out {
+        write_atomic(path, json.as_bytes())?;
+    }
+    if let Some(dir) = &a.plots {
+        itire::plots::sweep_figures(dir, &outcome.traces)?;
+    }
+    if a.json {
+        println!("{json}");
+    } else {
+        println!("{}", sweep::to_markdown(report));
+        eprintln!("{} runs in {:.1} s on {jobs} threads", report.runs.len(), started.elapsed().as_secs_f64());
+    }
+    if a.gate && !report.gates_passed {
+        return Err(Error::Gate(format!(
+            "{} of {} gates failed",
+            report.gates.iter().filter(|g| !g.passed).count(),
+            report.gates.len()
+        )));
+    }
+    Ok(())
+}
+
+fn cmd_merge(a: &MergeArgs) -> Result<()> {
+    let mut parts = Vec::new();
+    for p in &a.parts {
+        let text =
+            std::fs::read_to_string(p).map_err(|e| itire::InputError::new(p, format!("cannot read: {e}")))?;
+        let part: sweep::SweepReport = serde_json::from_str(&text).map_err(|e| {
+            itire::InputError::new(p, format!("not a sweep JSON part: {e}")).at_line(e.line())
+        })?;
+        parts.push(part);
+    }
+    let report = sweep::merge(&parts)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?);
+    } else {
+        println!("{}", sweep::to_markdown(&report));
+    }
+    if a.gate && !report.gates_passed {
+        return Err(Error::Gate("merged sweep fails its gates".into()));
+    }
+    Ok(())
+}
+
+fn cmd_run(a: &RunArgs) -> Result<()> {
+    let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
+    let scenario =
+        Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?;
+    itire::record::run_with_outputs(&scenario, a.out.as_deref(), a.json)
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Sweep(a) => cmd_sweep(a),
+        Command::Merge(a) => cmd_merge(a),
+        Command::Run(a) => cmd_run(a),
+        Command::Rig(a) => itire::calibrate::run_rig(a),
+        Command::Calibrate(a) => itire::calibrate::run_calibrate(a),
         Command::Tire(args) => itire::tire::cli::run(args),
         Command::Fuzzy(cmd) => itire::estimator::cli::run(cmd),
+        Command::Bench(a) => itire::bench::run(a),
     };
     if let Err(e) = result {
-        report(&e);
+        eprintln!("error: {e}");
         std::process::exit(e.exit_code());
     }
-}
-
-fn report(e: &Error) {
-    eprintln!("error: {e}");
 }

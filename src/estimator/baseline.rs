@@ -301,7 +301,8 @@ pub mod lm {
                 m[(i, i)] += mu;
             }
             let rhs = DVector::from_fn(p, |i, _| -g[i] * s[i]);
-            let step = m.clone().cholesky().map(|ch| ch.solve(&rhs)).filter(|h| h.iter().all(|v| v.is_finite()));
+            let step =
+                m.clone().cholesky().map(|ch| ch.solve(&rhs)).filter(|h| h.iter().all(|v| v.is_finite()));
             let Some(ht) = step else {
                 mu *= nu;
                 nu *= 2.0;
@@ -404,7 +405,8 @@ pub mod lm {
         }
         let finite = js.iter().all(|v| v.is_finite());
         let r = if n > p && finite { js.qr().r() } else { js };
-        let svd = if finite { nalgebra::linalg::SVD::try_new(r, false, true, f64::EPSILON, 10_000) } else { None };
+        let svd =
+            if finite { nalgebra::linalg::SVD::try_new(r, false, true, f64::EPSILON, 10_000) } else { None };
         let mut cov_s = DMatrix::<f64>::zeros(p, p);
         let mut rank = 0;
         match svd.as_ref().and_then(|s| s.v_t.as_ref().map(|vt| (s, vt))) {
@@ -701,8 +703,9 @@ pub mod stats {
         let q = 1.0 - p;
         // Starting value: a logistic-type approximation, then Newton.
         let t = (-2.0 * q.ln()).sqrt();
-        let x0 = t - (2.515_517 + 0.802_853 * t + 0.010_328 * t * t)
-            / (1.0 + 1.432_788 * t + 0.189_269 * t * t + 0.001_308 * t * t * t);
+        let x0 = t
+            - (2.515_517 + 0.802_853 * t + 0.010_328 * t * t)
+                / (1.0 + 1.432_788 * t + 0.189_269 * t * t + 0.001_308 * t * t * t);
         invert_sf(q, x0.max(0.0), normal_sf, |z| (-0.5 * z * z).exp() / (2.0 * PI).sqrt())
     }
 
@@ -1031,7 +1034,13 @@ fn validate(alpha: &[f64], fz: &[f64], fy: &[f64], options: &FitOptions) -> Resu
 
 /// Linear least squares for (a, b, c, d) with (B, E, C) fixed; returns the
 /// full parameter vector and its SSE.
-fn linear_subfit(alpha: &[f64], fz: &[f64], fy: &[f64], bec: [f64; 3], fz_scale: f64) -> Option<([f64; 7], f64)> {
+fn linear_subfit(
+    alpha: &[f64],
+    fz: &[f64],
+    fy: &[f64],
+    bec: [f64; 3],
+    fz_scale: f64,
+) -> Option<([f64; 7], f64)> {
     use nalgebra::{Matrix4, Vector4};
     let [big_b, big_e, big_c] = bec;
     let shape = |al: f64| {
@@ -1058,8 +1067,7 @@ fn linear_subfit(alpha: &[f64], fz: &[f64], fy: &[f64], bec: [f64; 3], fz_scale:
     let m = Matrix4::from_fn(|i, j| ata[(i, j)] * dg[i] * dg[j]);
     let rhs = aty.component_mul(&dg);
     let sol = m.cholesky()?.solve(&rhs).component_mul(&dg);
-    let params =
-        [big_b, big_e, big_c, sol[0] / (fz_scale * fz_scale), sol[1], sol[2] / fz_scale, sol[3]];
+    let params = [big_b, big_e, big_c, sol[0] / (fz_scale * fz_scale), sol[1], sol[2] / fz_scale, sol[3]];
     let model = PacejkaFit::from_params(&params)?;
     let sse: f64 = (0..fy.len()).map(|i| (model.eval(alpha[i], fz[i]) - fy[i]).powi(2)).sum();
     sse.is_finite().then_some((params, sse))
@@ -1119,7 +1127,11 @@ fn heuristic_start(alpha: &[f64], fz: &[f64], fy: &[f64]) -> Option<[f64; 7]> {
         let mfz = g.iter().map(|&i| fz[i]).sum::<f64>() / g.len() as f64;
         let amin = g.iter().map(|&i| alpha[i].abs()).fold(f64::INFINITY, f64::min);
         let near: Vec<usize> = g.iter().copied().filter(|&i| alpha[i].abs() <= amin + 1e-12).collect();
-        let sv = if amin <= 0.1 * amax { near.iter().map(|&i| fy[i]).sum::<f64>() / near.len() as f64 } else { 0.0 };
+        let sv = if amin <= 0.1 * amax {
+            near.iter().map(|&i| fy[i]).sum::<f64>() / near.len() as f64
+        } else {
+            0.0
+        };
         let (mut dpk, mut dabs) = (0.0, -1.0);
         for &i in g {
             let v = fy[i] - sv;
@@ -1146,8 +1158,10 @@ fn heuristic_start(alpha: &[f64], fz: &[f64], fy: &[f64]) -> Option<[f64; 7]> {
     let fz2: Vec<f64> = g_fz.iter().map(|f| f * f).collect();
     let (b, a) = line_fit(&fz2, &g_d).unwrap_or((g_d[0], 0.0));
     let mean_fz = fz.iter().sum::<f64>() / fz.len() as f64;
-    let ks: Vec<(f64, f64)> = g_fz.iter().zip(&g_k).filter(|(_, k)| k.is_finite()).map(|(f, k)| (*f, *k)).collect();
-    let k_mean = if ks.is_empty() { f64::NAN } else { ks.iter().map(|(_, k)| k).sum::<f64>() / ks.len() as f64 };
+    let ks: Vec<(f64, f64)> =
+        g_fz.iter().zip(&g_k).filter(|(_, k)| k.is_finite()).map(|(f, k)| (*f, *k)).collect();
+    let k_mean =
+        if ks.is_empty() { f64::NAN } else { ks.iter().map(|(_, k)| k).sum::<f64>() / ks.len() as f64 };
     let big_c = 1.3;
     let d_mean = a * mean_fz * mean_fz + b;
     let mut big_b = k_mean / (big_c * d_mean);
@@ -1268,7 +1282,9 @@ pub fn fit(alpha: &[f64], fz: &[f64], fy: &[f64], options: &FitOptions) -> Resul
     let sst: f64 = fy.iter().map(|y| (y - mean).powi(2)).sum();
     let r_squared = 1.0 - sse / sst;
     let adj_r_squared = 1.0 - (sse / dof as f64) / (sst / (n - 1) as f64);
-    let range = |v: &[f64]| [v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)];
+    let range = |v: &[f64]| {
+        [v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)]
+    };
     Ok(FitReport {
         model,
         coefficients,
@@ -1365,7 +1381,11 @@ impl FitReport {
             self.total_iterations,
             self.jacobian_rank,
             self.p,
-            if self.rank_deficient { " (rank deficient: unidentifiable coefficients have infinite bounds)" } else { "" },
+            if self.rank_deficient {
+                " (rank deficient: unidentifiable coefficients have infinite bounds)"
+            } else {
+                ""
+            },
         ));
         s
     }

@@ -3,6 +3,7 @@
 //! `Features` and its own calibration files only: never any truth.
 
 pub mod baseline;
+pub mod cascade;
 pub mod cli;
 pub mod fuzzy;
 pub mod learn;

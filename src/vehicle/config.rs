@@ -141,10 +141,9 @@ pub struct EstimatorRef {
 
 impl VehicleConfig {
     pub fn load(path: &Path) -> Result<VehicleConfig, InputError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
-        let cfg: VehicleConfig =
-            toml::from_str(&text).map_err(|e| InputError::from_toml(path, &text, &e))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+        let cfg: VehicleConfig = toml::from_str(&text).map_err(|e| InputError::from_toml(path, &text, &e))?;
         cfg.validate(path, &text)?;
         Ok(cfg)
     }
@@ -194,8 +193,9 @@ impl VehicleConfig {
         ];
         for &(field, value, lo, hi) in checks {
             if !value.is_finite() || value < lo || value > hi {
-                let mut e = InputError::new(path, format!("value {value} is out of range: expected {lo} ..= {hi}"))
-                    .field(field);
+                let mut e =
+                    InputError::new(path, format!("value {value} is out of range: expected {lo} ..= {hi}"))
+                        .field(field);
                 if let Some(line) = line_of_key(text, field) {
                     e = e.at_line(line);
                 }

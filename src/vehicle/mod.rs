@@ -394,7 +394,10 @@ impl Vehicle {
             && s.vy.is_finite()
             && self.corners.iter().all(|c| c.omega.is_finite() && c.state.fy.is_finite());
         if !finite {
-            return Err(Error::Simulation { t: self.t, what: "non-finite vehicle state (NaN or infinity)".into() });
+            return Err(Error::Simulation {
+                t: self.t,
+                what: "non-finite vehicle state (NaN or infinity)".into(),
+            });
         }
         if s.roll.abs() > 45f64.to_radians() || s.pitch.abs() > 45f64.to_radians() {
             return Err(Error::Simulation {

@@ -308,7 +308,11 @@ impl Engine {
             Defuzz::Midpoint(n) | Defuzz::Discrete(n) => {
                 let midpoint = matches!(var.defuzz, Defuzz::Midpoint(_));
                 let sums = |mu: &dyn Fn(f64) -> f64| {
-                    if midpoint { defuzz::midpoint_sums(lo, hi, n, mu) } else { defuzz::discrete_sums(lo, hi, n, mu) }
+                    if midpoint {
+                        defuzz::midpoint_sums(lo, hi, n, mu)
+                    } else {
+                        defuzz::discrete_sums(lo, hi, n, mu)
+                    }
                 };
                 if max_agg {
                     s.terms_on.clear();

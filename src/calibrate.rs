@@ -1,0 +1,394 @@
+//! `itire rig` and `itire calibrate`: run the virtual rig (or read its CSV),
+//! learn the seed's cascade by Wang–Mendel, check each car tire's gauges on
+//! the rig (span check), fit the Pacejka baseline, and write one `.fis` per
+//! block plus a manifest.
+//!
+//! Only calibration data reaches the estimator: the rig's conditions and
+//! features. Nothing from the runs that are later scored.
+
+use crate::error::{Error, Result, write_atomic};
+use crate::estimator::baseline::{FitOptions, PacejkaFit};
+use crate::estimator::cascade::{BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, seed_blocks};
+use crate::estimator::fuzzy::EngineDef;
+use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
+use crate::fit;
+use crate::metrics::ErrorAccumulator;
+use crate::rig::{self, Doe, RigCondition, RigRow, RigSettings};
+use crate::scenario::default_vehicle_path;
+use crate::sensor::SensorConfig;
+use crate::types::{Feature, Quantity, Wheel};
+use crate::vehicle::VehicleModel;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, clap::Args)]
+pub struct RigArgs {
+    /// Output folder for rig.csv, fits.md (and plots).
+    #[arg(long, default_value = "out/rig")]
+    pub out: PathBuf,
+    /// Design of experiment: `seed` (the paper's) or `vehicle` (the car's envelope).
+    #[arg(long, default_value = "vehicle")]
+    pub preset: String,
+    /// Vehicle file whose front tire and sensor go on the rig.
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Sensor unit on the rig: `rig` (the calibration tire) or a car wheel (L1, R1, L2, R2).
+    #[arg(long, default_value = "rig")]
+    pub unit: String,
+    /// Write PNG plots of the main trends.
+    #[arg(long)]
+    pub plots: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    /// Use this rig CSV instead of running the rig.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Output folder (default: the vehicle's estimator folder).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+fn sensor_of(vehicle_path: &Path, model: &VehicleModel) -> Result<SensorConfig> {
+    Ok(SensorConfig::from_vehicle_table(vehicle_path, &model.config.sensor, None)?)
+}
+
+fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(len);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{spinner}} {what} {{bar:30}} {{pos}}/{{len}} [{{elapsed}}]"
+        ))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+pub fn doe_by_name(name: &str, model: &VehicleModel) -> Result<Doe> {
+    match name {
+        "seed" => Ok(Doe::seed()),
+        "vehicle" => Ok(Doe::vehicle(model.config.tires.pressure_front_bar)),
+        other => Err(Error::usage(format!("--preset `{other}`: expected `seed` or `vehicle`"))),
+    }
+}
+
+pub fn run_rig(a: &RigArgs) -> Result<()> {
+    let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
+    let model = VehicleModel::load(&vehicle)?;
+    let sensor = sensor_of(&vehicle, &model)?;
+    let doe = doe_by_name(&a.preset, &model)?;
+    let settings = RigSettings { seed: a.seed, unit: a.unit.clone(), ..Default::default() };
+    let pb = progress(doe.conditions().len() as u64, "rig");
+    let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &settings, Some(&pb));
+    pb.finish_and_clear();
+    std::fs::create_dir_all(&a.out)?;
+    rig::write_csv(&a.out.join("rig.csv"), &rows)?;
+    let fits = fit_report(&rows);
+    write_atomic(&a.out.join("fits.md"), fits.as_bytes())?;
+    println!("{fits}");
+    if a.plots {
+        crate::plots::rig_figures(&a.out, &rows)?;
+    }
+    eprintln!("{} conditions → {}", rows.len(), a.out.join("rig.csv").display());
+    Ok(())
+}
+
+/// R² of first- and second-order curves and surfaces of each feature against
+/// the working conditions (the seed's Figures 6–7 and matrix [A]).
+pub fn fit_report(rows: &[RigRow]) -> String {
+    let col = |f: &dyn Fn(&RigRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+    let fz = col(&|r| r.condition.fz);
+    let alpha = col(&|r| r.condition.alpha_deg);
+    let speed = col(&|r| r.condition.speed_kmh);
+    let fy = col(&|r| r.fy);
+    let fx = col(&|r| r.fx);
+    let vars: [(&str, &Vec<f64>); 5] = [("Fz", &fz), ("α", &alpha), ("V", &speed), ("Fy", &fy), ("Fx", &fx)];
+    let pairs: [(usize, usize); 4] = [(0, 1), (1, 2), (0, 3), (0, 4)];
+    let mut s = String::from("## Rig fits: R² of each feature against the working conditions\n\n");
+    let _ = write!(s, "| feature |");
+    for (n, _) in &vars {
+        let _ = write!(s, " {n} (1st/2nd) |");
+    }
+    for (i, j) in pairs {
+        let _ = write!(s, " {},{} surface (1st/2nd) |", vars[i].0, vars[j].0);
+    }
+    s.push('\n');
+    s.push_str(&"|---".repeat(1 + vars.len() + pairs.len()));
+    s.push_str("|\n");
+    for f in Feature::ALL {
+        let y = col(&|r| r.features[f.index()]);
+        let _ = write!(s, "| {} |", f.name());
+        let r2 = |x1: &Vec<f64>, x2: Option<&Vec<f64>>, o: usize| {
+            fit::fit(&["x", "y"], x1, x2.map(|v| v.as_slice()), &y, o).map(|p| p.r2).unwrap_or(f64::NAN)
+        };
+        for (_, x) in &vars {
+            let _ = write!(s, " {:.3}/{:.3} |", r2(x, None, 1), r2(x, None, 2));
+        }
+        for (i, j) in pairs {
+            let _ = write!(
+                s,
+                " {:.3}/{:.3} |",
+                r2(vars[i].1, Some(vars[j].1), 1),
+                r2(vars[i].1, Some(vars[j].1), 2)
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Term counts per block (inputs, output); the seed's rule counts beside.
+pub struct CascadeSettings {
+    pub input_terms: Vec<Vec<usize>>,
+    pub output_terms: Vec<usize>,
+    /// Every n-th rig condition is held out of learning and scored.
+    pub hold_out_every: usize,
+}
+
+impl Default for CascadeSettings {
+    fn default() -> Self {
+        Self {
+            input_terms: vec![vec![9, 9, 9], vec![7, 7, 7, 7], vec![7, 7, 7, 7], vec![7, 7, 7, 7]],
+            output_terms: vec![41, 41, 41, 41],
+            hold_out_every: 7,
+        }
+    }
+}
+
+const SEED_RULES: [usize; 4] = [21, 217, 460, 145];
+
+fn truth_of(row: &RigRow, q: Quantity) -> f64 {
+    match q {
+        Quantity::Alpha => row.condition.alpha_deg.to_radians(),
+        Quantity::Fz => row.condition.fz,
+        Quantity::Fx => row.fx,
+        Quantity::Fy => row.fy,
+    }
+}
+
+/// The value of a block input on a rig row: features as measured, upstream
+/// estimates as the rig's truth (the blocks are learned one by one).
+fn source_on_row(row: &RigRow, src: Source) -> f64 {
+    match src {
+        Source::Feature(f) => row.features[f.index()],
+        Source::Estimate(q) => truth_of(row, q),
+    }
+}
+
+pub struct Learned {
+    pub manifest: Manifest,
+    pub defs: Vec<EngineDef>,
+    pub report: String,
+}
+
+/// Learns the cascade from rig rows.
+pub fn learn_cascade(
+    rows: &[RigRow],
+    settings: &CascadeSettings,
+    seed: u64,
+    doe: serde_json::Value,
+    preset: &str,
+) -> Result<Learned> {
+    let usable: Vec<&RigRow> = rows.iter().filter(|r| r.features.iter().all(|v| v.is_finite())).collect();
+    let mut train: Vec<&RigRow> = Vec::new();
+    let mut test: Vec<&RigRow> = Vec::new();
+    for (i, r) in usable.iter().enumerate() {
+        if settings.hold_out_every > 0 && i % settings.hold_out_every == 0 {
+            test.push(r)
+        } else {
+            train.push(r)
+        }
+    }
+    let mut blocks = Vec::new();
+    let mut defs = Vec::new();
+    for (b, def) in seed_blocks().into_iter().enumerate() {
+        let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
+        let input_ranges: Vec<Range> =
+            def.inputs.iter().map(|&src| Range::of(train.iter().map(|r| source_on_row(r, src)))).collect();
+        let output_range = Range::of(train.iter().map(|r| truth_of(r, def.output)));
+        let cols: Vec<Vec<f64>> = def
+            .inputs
+            .iter()
+            .zip(&input_ranges)
+            .map(|(&src, rg)| train.iter().map(|r| rg.normalize(source_on_row(r, src))).collect())
+            .collect();
+        let ys: Vec<f64> = train.iter().map(|r| output_range.normalize(truth_of(r, def.output))).collect();
+        let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
+        let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let ls = LearnSettings {
+            input_terms: settings.input_terms[b].clone(),
+            output_terms: settings.output_terms[b],
+            conflict: ConflictPolicy::WeightedAverage,
+            coverage: CoveragePolicy::NearestCell,
+        };
+        let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
+        let mut engine_def = learned.engine.def().clone();
+        engine_def.name = format!("{}_block", def.output.name());
+        blocks.push(BlockManifest {
+            def: def.clone(),
+            file: format!("{}.fis", def.output.name()),
+            input_ranges,
+            output_range,
+            input_terms: ls.input_terms.clone(),
+            output_terms: ls.output_terms,
+            rules_learned: learned.stats.rules_from_data,
+            rules_filled: learned.stats.rules_filled,
+            seed_rules: SEED_RULES[b],
+        });
+        defs.push(engine_def);
+    }
+    let manifest = Manifest {
+        format: "itire-cascade-1".into(),
+        doe,
+        seed,
+        sensor_preset: preset.into(),
+        blocks,
+        unit_scales: Vec::new(),
+        baseline: None,
+    };
+    // Held-out check of the whole cascade (upstream estimates, not truth).
+    let cascade = Cascade::from_parts(manifest.clone(), defs.clone())?;
+    let mut scratch = cascade.scratches();
+    let mut acc = [ErrorAccumulator::default(); 4];
+    for r in &test {
+        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+        for q in Quantity::ALL {
+            acc[q as usize].push(truth_of(r, q), e[q as usize]);
+        }
+    }
+    let mut report = String::from(
+        "## Cascade\n\n| block | inputs | terms | rules learned (+filled) | seed's rules | held-out E |\n|---|---|---|---:|---:|---:|\n",
+    );
+    for (b, bm) in manifest.blocks.iter().enumerate() {
+        let _ = writeln!(
+            report,
+            "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} |",
+            bm.def.output.name(),
+            bm.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
+            bm.input_terms,
+            bm.output_terms,
+            bm.rules_learned,
+            bm.rules_filled,
+            SEED_RULES[b],
+            acc[bm.def.output as usize].normalized_error()
+        );
+    }
+    let _ = writeln!(report, "\n{} rig conditions for learning, {} held out.", train.len(), test.len());
+    Ok(Learned { manifest, defs, report })
+}
+
+/// Which gauge gives a feature (ch1, ch2, ch3): one gain per gauge.
+fn gauge_of(f: Feature) -> usize {
+    match f {
+        Feature::OSy1 | Feature::Ey1f | Feature::Ey1r => 0,
+        Feature::OSx | Feature::Ex => 1,
+        Feature::OSy2 | Feature::Ey2f | Feature::Ey2r => 2,
+    }
+}
+
+/// Span check of one car tire on the rig: a few straight-running loads, the
+/// same conditions for the calibration tire; one scale factor per gauge (the
+/// ratio of their tensile peaks, least squares) maps the unit onto the
+/// calibration tire. Uses rig conditions and features only.
+pub fn span_check(
+    tire: &crate::tire::TireParams,
+    sensor: &SensorConfig,
+    unit: &str,
+    pressure_bar: f64,
+    seed: u64,
+) -> [f64; Feature::COUNT] {
+    let mf = crate::tire::MagicFormula::new(tire.clone(), Default::default());
+    let conditions: Vec<RigCondition> = [500.0, 1000.0, 1500.0, 2000.0]
+        .iter()
+        .map(|&fz| RigCondition {
+            pressure_bar,
+            fz,
+            speed_kmh: 40.0,
+            alpha_deg: 0.0,
+            kappa: 0.0,
+            gamma_deg: 0.0,
+        })
+        .collect();
+    let run = |label: &str| -> Vec<RigRow> {
+        let s = RigSettings { seed, unit: label.into(), ..Default::default() };
+        conditions
+            .iter()
+            .enumerate()
+            .map(|(i, c)| rig::run_condition(&mf, sensor, &s, c, 10_000 + i))
+            .collect()
+    };
+    let master = run("rig");
+    let car = run(unit);
+    let peaks = [Feature::Ex, Feature::Ey1f, Feature::Ey1r, Feature::Ey2f, Feature::Ey2r];
+    let mut num = [0.0; 3];
+    let mut den = [0.0; 3];
+    for (m, u) in master.iter().zip(&car) {
+        for f in peaks {
+            let g = gauge_of(f);
+            num[g] += m.features[f.index()] * u.features[f.index()];
+            den[g] += u.features[f.index()] * u.features[f.index()];
+        }
+    }
+    let gain: [f64; 3] = std::array::from_fn(|g| if den[g] > 0.0 { num[g] / den[g] } else { 1.0 });
+    std::array::from_fn(|i| gain[gauge_of(Feature::ALL[i])])
+}
+
+pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
+    let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
+    let model = VehicleModel::load(&vehicle)?;
+    let sensor = sensor_of(&vehicle, &model)?;
+    let doe = Doe::vehicle(model.config.tires.pressure_front_bar);
+    let rows = match &a.rig {
+        Some(path) => rig::from_csv(path)?,
+        None => {
+            let settings = RigSettings { seed: a.seed, ..Default::default() };
+            let pb = progress(doe.conditions().len() as u64, "rig");
+            let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &settings, Some(&pb));
+            pb.finish_and_clear();
+            rows
+        }
+    };
+    let doe_json = match &a.rig {
+        Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
+        None => serde_json::to_value(&doe).unwrap_or_default(),
+    };
+    let mut learned =
+        learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, sensor.preset_name())?;
+    for w in Wheel::ALL {
+        let scale = span_check(model.tire_params(w), &sensor, w.name(), model.pressure(w) / 1e5, a.seed);
+        learned.manifest.unit_scales.push((w.name().to_string(), scale));
+    }
+    let alpha: Vec<f64> = rows.iter().map(|r| r.condition.alpha_deg.to_radians()).collect();
+    let fz: Vec<f64> = rows.iter().map(|r| r.condition.fz).collect();
+    let fy: Vec<f64> = rows.iter().map(|r| r.fy).collect();
+    let fit = PacejkaFit::fit(&alpha, &fz, &fy, &FitOptions::default())?;
+    learned.manifest.baseline = Some(fit.model);
+    let out = match &a.out {
+        Some(o) => o.clone(),
+        None => match &model.config.estimator {
+            Some(e) => model.base_dir.join(&e.dir),
+            None => PathBuf::from("out/estimator"),
+        },
+    };
+    Cascade::save(&out, &learned.manifest, &learned.defs)?;
+    println!("{}", learned.report);
+    println!("## Span check of the car's tires (scale per gauge ch1 / ch2 / ch3)\n");
+    for (u, s) in &learned.manifest.unit_scales {
+        println!(
+            "- {u}: {:.4} / {:.4} / {:.4}",
+            s[Feature::Ey1f.index()],
+            s[Feature::Ex.index()],
+            s[Feature::Ey2f.index()]
+        );
+    }
+    println!("\n## Pacejka-fit baseline (seed Eq. 9, Table 2)\n\n{}", fit.to_markdown());
+    eprintln!("wrote {} and {} blocks", out.join(MANIFEST).display(), learned.defs.len());
+    Ok(())
+}

@@ -1,0 +1,341 @@
+//! The co-simulation master: the only place that wires the parts together.
+//!
+//! One communication step (h = 1 ms by default), in this order, like a
+//! co-simulation node's synchronize-then-advance:
+//! 1. the driver / maneuver reads the car state and sets the inputs;
+//! 2. the vehicle advances (suspension, tire forces, rapier step);
+//! 3. each wheel's intelligent tire advances over the same interval: its
+//!    sensor samples at its own rate from the tire state interpolated across
+//!    the step, the feature extractor closes passages, and the estimator runs
+//!    on each passage (the estimate is held between passages);
+//! 4. metrics and recorders take what the step produced.
+
+use crate::error::{Error, Result};
+use crate::estimator::baseline::PacejkaFit;
+use crate::estimator::cascade::WheelEstimator;
+use crate::maneuver::{CarObservation, ManeuverRun, SisRun, VehicleInfo};
+use crate::metrics::ErrorAccumulator;
+use crate::scenario::Scenario;
+use crate::sensor::{IntelligentTire, TireGeometry};
+use crate::types::{Estimate, Features, Quantity, TireState, Wheel};
+use crate::vehicle::{CarState, Controls, Vehicle};
+use serde::Serialize;
+
+/// Per wheel and quantity: the held estimate against the 1 kHz truth, and
+/// the estimate at each passage against the truth at that instant.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct WheelScores {
+    pub held: [ErrorAccumulator; 4],
+    pub passage: [ErrorAccumulator; 4],
+    /// The Pacejka-fit baseline for Fy, fed the true α and Fz (1 kHz).
+    pub baseline_fy: ErrorAccumulator,
+    /// The same baseline at the passage instants.
+    pub baseline_fy_passage: ErrorAccumulator,
+    pub estimates: u64,
+    pub flagged_passages: u64,
+}
+
+/// What one run reports.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct RunSummary {
+    pub maneuver: String,
+    pub speed_kmh: f64,
+    pub seed: u64,
+    pub duration_s: f64,
+    pub max_ay_mps2: f64,
+    pub max_speed_kmh: f64,
+    pub min_speed_kmh: f64,
+    /// Peak |α| per wheel [deg].
+    pub peak_slip_deg: [f64; 4],
+    pub cones_hit: u32,
+    /// The maneuver's verdict (cones per gate, offset convention, SWD criteria).
+    pub verdict: serde_json::Value,
+    /// SWD only: the SIS amplitude A [deg of steering wheel].
+    pub swd_amplitude_deg: Option<f64>,
+    pub sensor_preset: String,
+    pub estimator: bool,
+}
+
+/// A thinned time series for plots: every `every`-th step.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Trace {
+    pub t: Vec<f64>,
+    /// Per wheel: truth (α, Fz, Fx, Fy) and held estimate (NaN before the first).
+    pub truth: [Vec<[f64; 4]>; 4],
+    pub estimate: [Vec<[f64; 4]>; 4],
+    pub baseline_fy: [Vec<f64>; 4],
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunResult {
+    pub summary: RunSummary,
+    pub scores: [WheelScores; 4],
+    #[serde(skip)]
+    pub trace: Option<Trace>,
+}
+
+/// Per-step observer: CSV and Rerun writers implement it.
+pub trait StepObserver {
+    fn step(
+        &mut self,
+        car: &CarState,
+        controls: &Controls,
+        tires: &[TireState; 4],
+        estimates: &[Option<Estimate>; 4],
+    );
+    fn features(&mut self, _features: &Features) {}
+    fn finish(&mut self, _summary: &RunSummary) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Options of one run.
+#[derive(Default)]
+pub struct RunOptions<'a> {
+    pub observer: Option<&'a mut dyn StepObserver>,
+    /// Keep a thinned trace (every N steps) for plots.
+    pub trace_every: Option<usize>,
+    pub progress: Option<&'a indicatif::ProgressBar>,
+    /// Called now and then during the run (e.g. to reveal a delayed progress bar).
+    pub progress_tick: Option<&'a dyn Fn()>,
+    /// Replace the estimator of every wheel (tests: a handicapped estimator).
+    pub estimator_override: Option<Box<dyn Fn(Wheel) -> WheelEstimator + 'a>>,
+}
+
+pub fn vehicle_info(s: &Scenario) -> VehicleInfo {
+    let c = &s.vehicle.config.chassis;
+    VehicleInfo {
+        width: c.overall_width_m,
+        wheelbase: c.wheelbase_m,
+        track_front: c.track_front_m,
+        track_rear: c.track_rear_m,
+        tire_width: s.vehicle.front_tire.width.max(s.vehicle.rear_tire.width),
+        steering_ratio: s.vehicle.config.steering.ratio,
+        max_steer_sw: s.vehicle.config.steering.max_steering_wheel_deg.to_radians(),
+        mass: c.mass_kg,
+    }
+}
+
+fn observation(s: &CarState) -> CarObservation {
+    CarObservation {
+        t: s.t,
+        x: s.position[0],
+        y: s.position[1],
+        yaw: s.yaw,
+        vx: s.vx,
+        vy: s.vy,
+        yaw_rate: s.yaw_rate,
+        ax: s.ax,
+        ay: s.ay,
+        steer_sw: s.steer_sw,
+        contact_points: s.contact_points,
+    }
+}
+
+/// The FMVSS 126 slowly increasing steer, both directions, vehicle only:
+/// the mean |A| [rad of steering wheel].
+pub fn sis_amplitude(s: &Scenario) -> Result<f64> {
+    let info = vehicle_info(s);
+    let mut amplitudes = Vec::new();
+    for direction in [1.0, -1.0] {
+        let mut sis = SisRun::new(&info, 80.0, direction);
+        let mut car = Vehicle::new(s.vehicle.clone(), s.settings.step);
+        let (x, y, yaw, v) = sis.initial_state();
+        car.reset(x, y, yaw, v);
+        while !sis.finished() {
+            if car.time() > s.settings.max_duration {
+                return Err(Error::Simulation {
+                    t: car.time(),
+                    what: "slowly increasing steer did not finish".into(),
+                });
+            }
+            let cmd = sis.step(&observation(&car.state()), s.settings.step);
+            car.step(Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake })?;
+        }
+        let a = sis.amplitude().ok_or_else(|| Error::Simulation {
+            t: car.time(),
+            what: "slowly increasing steer never reached 0.3 g".into(),
+        })?;
+        amplitudes.push(a.abs());
+    }
+    Ok(amplitudes.iter().sum::<f64>() / amplitudes.len() as f64)
+}
+
+/// The baseline was fitted on the rig tire (unmirrored); a right-side tire
+/// is its mirror image: Fy_R(α) = −Fy(−α).
+fn baseline_fy(b: &PacejkaFit, wheel: Wheel, truth: &TireState) -> f64 {
+    if wheel.is_left() { b.eval(truth.alpha, truth.fz) } else { -b.eval(-truth.alpha, truth.fz) }
+}
+
+fn lerp_state(a: &TireState, b: &TireState, t: f64) -> TireState {
+    let dt = b.t - a.t;
+    let w = if dt > 0.0 { ((t - a.t) / dt).clamp(0.0, 1.0) } else { 1.0 };
+    let l = |x: f64, y: f64| x + w * (y - x);
+    TireState {
+        t,
+        fz: l(a.fz, b.fz),
+        fx: l(a.fx, b.fx),
+        fy: l(a.fy, b.fy),
+        mz: l(a.mz, b.mz),
+        my: l(a.my, b.my),
+        alpha: l(a.alpha, b.alpha),
+        kappa: l(a.kappa, b.kappa),
+        gamma: l(a.gamma, b.gamma),
+        vx: l(a.vx, b.vx),
+        vy: l(a.vy, b.vy),
+        omega: l(a.omega, b.omega),
+        spin_angle: l(a.spin_angle, b.spin_angle),
+        steer: l(a.steer, b.steer),
+        re: l(a.re, b.re),
+        pressure: l(a.pressure, b.pressure),
+        mu_x: l(a.mu_x, b.mu_x),
+        mu_y: l(a.mu_y, b.mu_y),
+    }
+}
+
+/// Runs one scenario to the end of its maneuver.
+pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
+    let dt = s.settings.step;
+    let info = vehicle_info(s);
+    let amplitude = if s.maneuver.needs_swd_amplitude() { Some(sis_amplitude(s)?) } else { None };
+    let mut maneuver = ManeuverRun::new(&s.maneuver, s.speed_kmh, &info, amplitude)?;
+    let mut car = Vehicle::new(s.vehicle.clone(), dt);
+    let (x0, y0, yaw0, v0) = maneuver.initial_state();
+    car.reset(x0, y0, yaw0, v0);
+
+    let mut tires: Vec<IntelligentTire> = Wheel::ALL
+        .iter()
+        .map(|&w| {
+            let geometry = TireGeometry::from_tire(s.vehicle.tire_params(w));
+            IntelligentTire::new(&s.sensor, geometry, w.name(), !w.is_left(), s.seed)
+        })
+        .collect();
+    let mut estimators: Vec<Option<WheelEstimator>> = Wheel::ALL
+        .iter()
+        .map(|&w| match (&options.estimator_override, &s.estimator) {
+            (Some(f), _) => Some(f(w)),
+            (None, Some(c)) => Some(WheelEstimator::new(c.clone(), w)),
+            (None, None) => None,
+        })
+        .collect();
+    let baseline: Option<PacejkaFit> = s.estimator.as_ref().and_then(|c| c.baseline.clone());
+
+    let mut scores: [WheelScores; 4] = Default::default();
+    let mut held: [Option<Estimate>; 4] = [None; 4];
+    let mut features: Vec<Features> = Vec::with_capacity(16);
+    let mut trace = options.trace_every.map(|_| Trace::default());
+    let mut summary = RunSummary {
+        maneuver: s.maneuver.name().to_string(),
+        speed_kmh: s.speed_kmh,
+        seed: s.seed,
+        duration_s: 0.0,
+        max_ay_mps2: 0.0,
+        max_speed_kmh: 0.0,
+        min_speed_kmh: f64::INFINITY,
+        peak_slip_deg: [0.0; 4],
+        cones_hit: 0,
+        verdict: serde_json::Value::Null,
+        swd_amplitude_deg: amplitude.map(f64::to_degrees),
+        sensor_preset: s.sensor.preset_name().to_string(),
+        estimator: estimators.iter().any(Option::is_some),
+    };
+
+    let mut step_index: usize = 0;
+    let mut last_progress = 0.0;
+    while !maneuver.finished() {
+        let state = car.state();
+        if state.t > s.settings.max_duration {
+            return Err(Error::Simulation {
+                t: state.t,
+                what: format!("the maneuver did not finish within {} s", s.settings.max_duration),
+            });
+        }
+        let cmd = maneuver.step(&observation(&state), dt);
+        let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };
+        let before = car.tire_states();
+        car.step(controls)?;
+        let after = car.tire_states();
+        let state = car.state();
+        step_index += 1;
+
+        for (k, wheel) in Wheel::ALL.iter().enumerate() {
+            features.clear();
+            tires[k].advance(&before[k], &after[k], s.settings.tire_temperature_c, &mut features);
+            for f in &features {
+                if !f.quality.is_ok() {
+                    scores[k].flagged_passages += 1;
+                }
+                if let Some(obs) = options.observer.as_deref_mut() {
+                    obs.features(f);
+                }
+                if let Some(est) = estimators[k].as_mut()
+                    && let Some(e) = est.consume(f)
+                {
+                    scores[k].estimates += 1;
+                    if e.t >= s.settings.warmup {
+                        let truth = lerp_state(&before[k], &after[k], e.t);
+                        for q in Quantity::ALL {
+                            scores[k].passage[q as usize].push(q.of_state(&truth), q.of_estimate(&e));
+                        }
+                        if let Some(b) = &baseline {
+                            scores[k].baseline_fy_passage.push(truth.fy, baseline_fy(b, *wheel, &truth));
+                        }
+                    }
+                    held[k] = Some(e);
+                }
+            }
+            let truth = &after[k];
+            if state.t >= s.settings.warmup {
+                if let Some(e) = &held[k] {
+                    for q in Quantity::ALL {
+                        scores[k].held[q as usize].push(q.of_state(truth), q.of_estimate(e));
+                    }
+                }
+                if let Some(b) = &baseline {
+                    scores[k].baseline_fy.push(truth.fy, baseline_fy(b, *wheel, truth));
+                }
+            }
+            summary.peak_slip_deg[k] = summary.peak_slip_deg[k].max(truth.alpha.abs().to_degrees());
+        }
+        summary.max_ay_mps2 = summary.max_ay_mps2.max(state.ay.abs());
+        let v_kmh = state.vx * 3.6;
+        summary.max_speed_kmh = summary.max_speed_kmh.max(v_kmh);
+        summary.min_speed_kmh = summary.min_speed_kmh.min(v_kmh);
+
+        if let Some(obs) = options.observer.as_deref_mut() {
+            obs.step(&state, &controls, &after, &held);
+        }
+        if let (Some(tr), Some(every)) = (trace.as_mut(), options.trace_every)
+            && step_index % every == 0
+        {
+            tr.t.push(state.t);
+            for k in 0..4 {
+                let st = &after[k];
+                tr.truth[k].push([st.alpha, st.fz, st.fx, st.fy]);
+                tr.estimate[k].push(match &held[k] {
+                    Some(e) => [e.alpha, e.fz, e.fx, e.fy],
+                    None => [f64::NAN; 4],
+                });
+                tr.baseline_fy[k]
+                    .push(baseline.as_ref().map_or(f64::NAN, |b| baseline_fy(b, Wheel::ALL[k], st)));
+            }
+        }
+        if let Some(pb) = options.progress
+            && state.t - last_progress >= 0.1
+        {
+            pb.set_position((state.t * 10.0) as u64);
+            last_progress = state.t;
+            if let Some(tick) = options.progress_tick {
+                tick();
+            }
+        }
+    }
+    summary.duration_s = car.time();
+    let verdict = maneuver.verdict();
+    summary.cones_hit = verdict.cones_hit;
+    summary.verdict = serde_json::to_value(&verdict).unwrap_or(serde_json::Value::Null);
+    if let Some(obs) = options.observer.as_deref_mut() {
+        obs.finish(&summary)?;
+    }
+    Ok(RunResult { summary, scores, trace })
+}

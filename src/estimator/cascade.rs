@@ -1,0 +1,280 @@
+//! The seed's four-block cascade (its Figure 9): α from (OSy2, εy2f, OSx);
+//! Fz from (εy2f, εy2r, εx, α̂); Fy from (εy1f, εy2r, OSy2, α̂); Fx from
+//! (εx, εy1f, εy1r, F̂z). Every input and output is min–max normalized to
+//! [−1, 1] (seed Eq. 6) with ranges taken from the calibration data only.
+//!
+//! The engines work in the tire's own frame, as calibrated on the rig. A
+//! right-side tire is mounted mirrored, so its lateral quantities (α, Fy) come
+//! out with the opposite sign in the car's ISO-W frame.
+
+use super::baseline::PacejkaFit;
+use super::fuzzy::{self, Engine, EngineDef, Scratch};
+use crate::error::{Error, InputError, Result, write_atomic};
+use crate::types::{Estimate, Feature, Features, Quality, Quantity, Wheel};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+pub const MANIFEST: &str = "manifest.json";
+
+/// Where a block input comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Source {
+    Feature(Feature),
+    Estimate(Quantity),
+}
+
+impl Source {
+    pub fn name(self) -> String {
+        match self {
+            Source::Feature(f) => f.name().to_string(),
+            Source::Estimate(q) => format!("{}_hat", q.name()),
+        }
+    }
+}
+
+/// One block: which inputs estimate which output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockDef {
+    pub output: Quantity,
+    pub inputs: Vec<Source>,
+}
+
+/// The seed's architecture, in evaluation order.
+pub fn seed_blocks() -> Vec<BlockDef> {
+    use Feature::*;
+    use Source::{Estimate as E, Feature as F};
+    vec![
+        BlockDef { output: Quantity::Alpha, inputs: vec![F(OSy2), F(Ey2f), F(OSx)] },
+        BlockDef { output: Quantity::Fz, inputs: vec![F(Ey2f), F(Ey2r), F(Ex), E(Quantity::Alpha)] },
+        BlockDef { output: Quantity::Fy, inputs: vec![F(Ey1f), F(Ey2r), F(OSy2), E(Quantity::Alpha)] },
+        BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
+    ]
+}
+
+/// A closed interval mapped onto [−1, 1] by the seed's Eq. 6.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Range {
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Range {
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Range {
+        let (min, max) = values
+            .into_iter()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        Range { min, max }
+    }
+    pub fn normalize(&self, x: f64) -> f64 {
+        2.0 * (x - self.min) / (self.max - self.min) - 1.0
+    }
+    pub fn denormalize(&self, y: f64) -> f64 {
+        self.min + 0.5 * (y + 1.0) * (self.max - self.min)
+    }
+}
+
+/// What the manifest records of one block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockManifest {
+    pub def: BlockDef,
+    /// The `.fis` file of the block, relative to the manifest.
+    pub file: String,
+    pub input_ranges: Vec<Range>,
+    pub output_range: Range,
+    pub input_terms: Vec<usize>,
+    pub output_terms: usize,
+    /// Rules learned from data, and rules added by the coverage policy.
+    pub rules_learned: usize,
+    pub rules_filled: usize,
+    /// The seed's rule count for this block, for comparison.
+    pub seed_rules: usize,
+}
+
+/// The calibration record written beside the `.fis` files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub format: String,
+    /// The DOE the rig ran (name and levels).
+    pub doe: serde_json::Value,
+    pub seed: u64,
+    pub sensor_preset: String,
+    pub blocks: Vec<BlockManifest>,
+    /// Per car-tire unit: scale factors applied to each feature before the
+    /// cascade, from the unit's span check on the rig (1 = no correction).
+    pub unit_scales: Vec<(String, [f64; Feature::COUNT])>,
+    /// The Pacejka-fit baseline (seed Eq. 9) fitted to the same rig data.
+    pub baseline: Option<PacejkaFit>,
+}
+
+struct Block {
+    def: BlockDef,
+    engine: Engine,
+    input_ranges: Vec<Range>,
+    output_range: Range,
+}
+
+/// A loaded, ready-to-run cascade (shared by the four wheels).
+pub struct Cascade {
+    blocks: Vec<Block>,
+    pub manifest: Manifest,
+    pub baseline: Option<PacejkaFit>,
+}
+
+impl Cascade {
+    pub fn from_parts(manifest: Manifest, defs: Vec<EngineDef>) -> Result<Cascade> {
+        let mut blocks = Vec::new();
+        for (bm, def) in manifest.blocks.iter().zip(defs) {
+            let engine = Engine::new(def)?;
+            if engine.n_inputs() != bm.def.inputs.len() || engine.n_outputs() != 1 {
+                return Err(Error::Other(format!(
+                    "block {}: the engine has {} inputs / {} outputs, the manifest says {} / 1",
+                    bm.file,
+                    engine.n_inputs(),
+                    engine.n_outputs(),
+                    bm.def.inputs.len()
+                )));
+            }
+            blocks.push(Block {
+                def: bm.def.clone(),
+                engine,
+                input_ranges: bm.input_ranges.clone(),
+                output_range: bm.output_range,
+            });
+        }
+        let baseline = manifest.baseline.clone();
+        Ok(Cascade { blocks, manifest, baseline })
+    }
+
+    pub fn load(dir: &Path) -> Result<Cascade> {
+        let path = dir.join(MANIFEST);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| InputError::new(&path, format!("cannot read: {e}")))?;
+        let manifest: Manifest = serde_json::from_str(&text)
+            .map_err(|e| InputError::new(&path, format!("not a cascade manifest: {e}")).at_line(e.line()))?;
+        let defs = manifest
+            .blocks
+            .iter()
+            .map(|b| fuzzy::read_def(&dir.join(&b.file)))
+            .collect::<Result<Vec<_>>>()?;
+        Cascade::from_parts(manifest, defs)
+    }
+
+    /// Writes the `.fis` blocks and the manifest (each file atomically).
+    pub fn save(dir: &Path, manifest: &Manifest, defs: &[EngineDef]) -> Result<()> {
+        std::fs::create_dir_all(dir)?;
+        for (b, def) in manifest.blocks.iter().zip(defs) {
+            fuzzy::save(&dir.join(&b.file), def, 200)?;
+        }
+        let json = serde_json::to_string_pretty(manifest).map_err(|e| Error::Other(e.to_string()))?;
+        write_atomic(&dir.join(MANIFEST), json.as_bytes())?;
+        Ok(())
+    }
+
+    pub fn unit_scale(&self, unit: &str) -> [f64; Feature::COUNT] {
+        self.manifest
+            .unit_scales
+            .iter()
+            .find(|(u, _)| u == unit)
+            .map(|(_, s)| *s)
+            .unwrap_or([1.0; Feature::COUNT])
+    }
+
+    pub fn scratches(&self) -> Vec<Scratch> {
+        self.blocks.iter().map(|b| b.engine.scratch()).collect()
+    }
+
+    /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
+    /// Fx, Fy) and the quality of the result.
+    pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
+        let mut est = [f64::NAN; 4]; // indexed by Quantity as usize
+        let mut quality = Quality::OK;
+        let mut x = [0.0f64; 8];
+        for (b, s) in self.blocks.iter().zip(scratch.iter_mut()) {
+            for (i, src) in b.def.inputs.iter().enumerate() {
+                let raw = match *src {
+                    Source::Feature(f) => features[f.index()],
+                    Source::Estimate(q) => est[q as usize],
+                };
+                let r = b.input_ranges[i];
+                let mut v = r.normalize(raw);
+                if !v.is_finite() {
+                    quality.insert(Quality::STALE);
+                    v = 0.0;
+                } else if !(-1.0..=1.0).contains(&v) {
+                    quality.insert(Quality::EXTRAPOLATED);
+                    v = v.clamp(-1.0, 1.0);
+                }
+                x[i] = v;
+            }
+            let before = s.no_rule_count;
+            let y = b.engine.eval1(&x[..b.def.inputs.len()], s);
+            if s.no_rule_count != before {
+                quality.insert(Quality::NO_RULE);
+            }
+            est[b.def.output as usize] = b.output_range.denormalize(y);
+        }
+        (est, quality)
+    }
+}
+
+/// One wheel's estimator in the loop: keeps the newest value of each
+/// feature (the two gauge stations pass the patch 123.75° apart) and runs the
+/// cascade whenever a passage arrives.
+pub struct WheelEstimator {
+    cascade: Arc<Cascade>,
+    wheel: Wheel,
+    scale: [f64; Feature::COUNT],
+    latest: [f64; Feature::COUNT],
+    scratch: Vec<Scratch>,
+    /// Feature permutation applied before the cascade (tests: a handicapped estimator).
+    shuffle: Option<[usize; Feature::COUNT]>,
+}
+
+impl WheelEstimator {
+    pub fn new(cascade: Arc<Cascade>, wheel: Wheel) -> Self {
+        let scale = cascade.unit_scale(wheel.name());
+        let scratch = cascade.scratches();
+        Self { cascade, wheel, scale, latest: [f64::NAN; Feature::COUNT], scratch, shuffle: None }
+    }
+
+    /// A deliberately degraded estimator: features reach the wrong inputs.
+    pub fn with_shuffled_inputs(mut self, permutation: [usize; Feature::COUNT]) -> Self {
+        self.shuffle = Some(permutation);
+        self
+    }
+
+    /// Takes one passage; returns a new estimate once every feature has been seen.
+    pub fn consume(&mut self, f: &Features) -> Option<Estimate> {
+        let mut flagged = Quality::OK;
+        for feat in Feature::ALL {
+            if let Some(v) = f.get(feat) {
+                if f.quality.is_ok() {
+                    self.latest[feat.index()] = v * self.scale[feat.index()];
+                } else {
+                    flagged.insert(Quality::FAULT);
+                }
+            }
+        }
+        if self.latest.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let input = match self.shuffle {
+            Some(p) => std::array::from_fn(|i| self.latest[p[i]]),
+            None => self.latest,
+        };
+        let (e, mut quality) = self.cascade.evaluate(&input, &mut self.scratch);
+        quality.insert(flagged);
+        let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
+        Some(Estimate {
+            t: f.t,
+            wheel: self.wheel,
+            alpha: sign * e[Quantity::Alpha as usize],
+            fz: e[Quantity::Fz as usize],
+            fx: e[Quantity::Fx as usize],
+            fy: sign * e[Quantity::Fy as usize],
+            quality,
+        })
+    }
+}

@@ -1,0 +1,238 @@
+//! PNG figures: the sweep's truth-vs-estimate traces (like the seed's
+//! Figures 11, 12 and 14) and the rig's feature trends (Figures 6–7).
+
+use crate::cosim::Trace;
+use crate::error::{Error, Result};
+use crate::rig::RigRow;
+use crate::types::{Feature, Wheel};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+static FONT: OnceLock<bool> = OnceLock::new();
+
+/// plotters' ab_glyph backend needs a font: DejaVu Sans from the system
+/// (Debian `fonts-dejavu-core`).
+fn ensure_font() -> Result<()> {
+    let ok = *FONT.get_or_init(|| {
+        for path in [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+        ] {
+            if let Ok(bytes) = std::fs::read(path) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Other("plots need the DejaVu Sans font (Debian package fonts-dejavu-core)".into()))
+    }
+}
+
+fn plot_err<E: std::fmt::Display>(e: E) -> Error {
+    Error::Other(format!("plot: {e}"))
+}
+
+const QUANTITIES: [(&str, &str, f64); 4] =
+    [("α", "deg", 180.0 / std::f64::consts::PI), ("Fz", "N", 1.0), ("Fx", "N", 1.0), ("Fy", "N", 1.0)];
+
+/// One figure per speed: per wheel (rows) and quantity (columns), the truth
+/// and the held fuzzy estimate over the maneuvers laid end to end, and the
+/// Pacejka fit for Fy.
+pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> {
+    ensure_font()?;
+    std::fs::create_dir_all(dir)?;
+    let mut speeds: Vec<f64> = traces.iter().map(|t| t.1).collect();
+    speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    for speed in speeds {
+        let runs: Vec<&(String, f64, Trace)> = traces.iter().filter(|t| t.1 == speed).collect();
+        let name = format!("sweep_{}kmh.png", speed as i64);
+        let path = dir.join(&name);
+        let tmp = dir.join(format!(".{name}.tmp.png"));
+        {
+            let root = BitMapBackend::new(&tmp, (1800, 1400)).into_drawing_area();
+            root.fill(&WHITE).map_err(plot_err)?;
+            let title = format!(
+                "{} at {speed} km/h: truth (black), fuzzy (red), Pacejka fit (blue)",
+                runs.iter().map(|r| r.0.as_str()).collect::<Vec<_>>().join(" + ")
+            );
+            let root = root.titled(&title, ("sans-serif", 26)).map_err(plot_err)?;
+            let cells = root.split_evenly((4, 4));
+            for (w, wheel) in Wheel::ALL.iter().enumerate() {
+                for (q, (qname, unit, scale)) in QUANTITIES.iter().enumerate() {
+                    // Concatenate the runs on one time axis.
+                    let mut truth = Vec::new();
+                    let mut est = Vec::new();
+                    let mut base = Vec::new();
+                    let mut offset = 0.0f64;
+                    for (_, _, tr) in &runs {
+                        for (i, &t) in tr.t.iter().enumerate() {
+                            let x = offset + t;
+                            truth.push((x, tr.truth[w][i][q] * scale));
+                            let e = tr.estimate[w][i][q] * scale;
+                            if e.is_finite() {
+                                est.push((x, e));
+                            }
+                            if q == 3 && tr.baseline_fy[w][i].is_finite() {
+                                base.push((x, tr.baseline_fy[w][i]));
+                            }
+                        }
+                        offset += tr.t.last().copied().unwrap_or(0.0);
+                    }
+                    let (lo, hi) = truth
+                        .iter()
+                        .chain(est.iter())
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p.1), h.max(p.1)));
+                    let pad = ((hi - lo) * 0.08).max(1e-3);
+                    let area = &cells[w * 4 + q];
+                    let mut chart = ChartBuilder::on(area)
+                        .caption(format!("{wheel} {qname} [{unit}]"), ("sans-serif", 18))
+                        .margin(6)
+                        .x_label_area_size(24)
+                        .y_label_area_size(52)
+                        .build_cartesian_2d(0.0..offset.max(1e-3), (lo - pad)..(hi + pad))
+                        .map_err(plot_err)?;
+                    chart
+                        .configure_mesh()
+                        .x_labels(6)
+                        .y_labels(5)
+                        .label_style(("sans-serif", 12))
+                        .draw()
+                        .map_err(plot_err)?;
+                    chart.draw_series(LineSeries::new(truth, BLACK.stroke_width(2))).map_err(plot_err)?;
+                    if !base.is_empty() {
+                        chart.draw_series(LineSeries::new(base, BLUE.stroke_width(1))).map_err(plot_err)?;
+                    }
+                    chart.draw_series(LineSeries::new(est, RED.stroke_width(1))).map_err(plot_err)?;
+                }
+            }
+            root.present().map_err(plot_err)?;
+        }
+        std::fs::rename(&tmp, &path)?;
+    }
+    Ok(())
+}
+
+/// The rig's main trends (seed Figures 6–7): each feature against slip angle
+/// (one series per load) at the middle speed, and against speed at α = 0.
+pub fn rig_figures(dir: &Path, rows: &[RigRow]) -> Result<()> {
+    ensure_font()?;
+    std::fs::create_dir_all(dir)?;
+    let mut speeds: Vec<f64> = rows.iter().map(|r| r.condition.speed_kmh).collect();
+    speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    let mid_speed = speeds[speeds.len() / 2];
+    let mut loads: Vec<f64> = rows.iter().map(|r| r.condition.fz).collect();
+    loads.sort_by(f64::total_cmp);
+    loads.dedup();
+    let base = |r: &&RigRow| r.condition.kappa == 0.0 && r.condition.gamma_deg == 0.0;
+    let pressure =
+        rows.iter().map(|r| r.condition.pressure_bar).fold(f64::NAN, |a, b| if a.is_nan() { b } else { a });
+    let colors = [
+        &RED,
+        &BLUE,
+        &GREEN,
+        &MAGENTA,
+        &CYAN,
+        &BLACK,
+        &RGBColor(200, 120, 0),
+        &RGBColor(120, 0, 200),
+        &RGBColor(0, 120, 120),
+    ];
+    let views: [(&str, &str, fn(&RigRow) -> f64); 2] = [
+        ("rig_vs_slip.png", "α [deg]", |r| r.condition.alpha_deg),
+        ("rig_vs_speed.png", "V [km/h]", |r| r.condition.speed_kmh),
+    ];
+    for (file, xname, pick) in views {
+        let by_slip = file.contains("slip");
+        let tmp = dir.join(format!(".{file}.tmp.png"));
+        {
+            let root = BitMapBackend::new(&tmp, (1600, 900)).into_drawing_area();
+            root.fill(&WHITE).map_err(plot_err)?;
+            let title = if by_slip {
+                format!(
+                    "Rig features against slip angle at {mid_speed} km/h, {pressure} bar (one line per load)"
+                )
+            } else {
+                format!("Rig features against speed at α = 0, {pressure} bar (one line per load)")
+            };
+            let root = root.titled(&title, ("sans-serif", 24)).map_err(plot_err)?;
+            let cells = root.split_evenly((2, 4));
+            for (k, feat) in Feature::ALL.iter().enumerate() {
+                let mut series: Vec<(f64, Vec<(f64, f64)>)> = Vec::new();
+                for &fz in &loads {
+                    let mut pts: Vec<(f64, f64)> = rows
+                        .iter()
+                        .filter(base)
+                        .filter(|r| r.condition.fz == fz && r.condition.pressure_bar == pressure)
+                        .filter(|r| {
+                            if by_slip {
+                                r.condition.speed_kmh == mid_speed
+                            } else {
+                                r.condition.alpha_deg == 0.0
+                            }
+                        })
+                        .map(|r| (pick(r), r.features[feat.index()]))
+                        .filter(|p| p.1.is_finite())
+                        .collect();
+                    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    if !pts.is_empty() {
+                        series.push((fz, pts));
+                    }
+                }
+                let all = series.iter().flat_map(|s| s.1.iter());
+                let (xl, xh, yl, yh) = all
+                    .fold((f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                        (a.0.min(p.0), a.1.max(p.0), a.2.min(p.1), a.3.max(p.1))
+                    });
+                if !xl.is_finite() {
+                    continue;
+                }
+                let pad = ((yh - yl) * 0.08).max(1.0);
+                let mut chart = ChartBuilder::on(&cells[k])
+                    .caption(format!("{} [µε]", feat.name()), ("sans-serif", 18))
+                    .margin(8)
+                    .x_label_area_size(30)
+                    .y_label_area_size(55)
+                    .build_cartesian_2d(xl..xh.max(xl + 1e-6), (yl - pad)..(yh + pad))
+                    .map_err(plot_err)?;
+                chart
+                    .configure_mesh()
+                    .x_desc(xname)
+                    .label_style(("sans-serif", 12))
+                    .draw()
+                    .map_err(plot_err)?;
+                for (i, (fz, pts)) in series.into_iter().enumerate() {
+                    let c = colors[i % colors.len()];
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                        .map_err(plot_err)?
+                        .label(format!("{fz} N"))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+                    chart
+                        .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
+                        .map_err(plot_err)?;
+                }
+                if k == 0 {
+                    chart
+                        .configure_series_labels()
+                        .label_font(("sans-serif", 12))
+                        .background_style(WHITE.mix(0.8))
+                        .draw()
+                        .map_err(plot_err)?;
+                }
+            }
+            root.present().map_err(plot_err)?;
+        }
+        std::fs::rename(&tmp, dir.join(file))?;
+    }
+    Ok(())
+}

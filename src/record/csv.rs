@@ -1,0 +1,189 @@
+//! CSV time series of one run: `timeseries.csv` (one row per step: car
+//! state, driver inputs, and per wheel the full `TireState` and the held
+//! estimate) and `features.csv` (one row per passage). Written to temp files
+//! and renamed when the run ends, so a failed run leaves no partial file.
+
+use crate::cosim::{RunSummary, StepObserver};
+use crate::error::Result;
+use crate::types::{Estimate, Feature, Features, TireState, Wheel};
+use crate::vehicle::{CarState, Controls};
+use std::fmt::Write as _;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+pub const TIRE_COLUMNS: [&str; 17] = [
+    "fz",
+    "fx",
+    "fy",
+    "mz",
+    "my",
+    "alpha",
+    "kappa",
+    "gamma",
+    "vx",
+    "vy",
+    "omega",
+    "spin_angle",
+    "steer",
+    "re",
+    "pressure",
+    "mu_x",
+    "mu_y",
+];
+
+fn tire_values(s: &TireState) -> [f64; 17] {
+    [
+        s.fz,
+        s.fx,
+        s.fy,
+        s.mz,
+        s.my,
+        s.alpha,
+        s.kappa,
+        s.gamma,
+        s.vx,
+        s.vy,
+        s.omega,
+        s.spin_angle,
+        s.steer,
+        s.re,
+        s.pressure,
+        s.mu_x,
+        s.mu_y,
+    ]
+}
+
+pub struct CsvRecorder {
+    dir: PathBuf,
+    series: BufWriter<std::fs::File>,
+    features: BufWriter<std::fs::File>,
+    line: String,
+    error: Option<std::io::Error>,
+}
+
+fn tmp(dir: &Path, name: &str) -> PathBuf {
+    dir.join(format!(".{name}.tmp{}", std::process::id()))
+}
+
+impl CsvRecorder {
+    pub fn create(dir: &Path) -> Result<CsvRecorder> {
+        std::fs::create_dir_all(dir)?;
+        let mut series = BufWriter::new(std::fs::File::create(tmp(dir, "timeseries.csv"))?);
+        let mut header = String::from("t,x,y,z,yaw,roll,pitch,vx,vy,yaw_rate,ax,ay,steer_sw,throttle,brake");
+        for w in Wheel::ALL {
+            for c in TIRE_COLUMNS {
+                let _ = write!(header, ",{w}_{c}");
+            }
+            for c in ["alpha", "fz", "fx", "fy"] {
+                let _ = write!(header, ",{w}_est_{c}");
+            }
+        }
+        writeln!(series, "{header}")?;
+        let mut features = BufWriter::new(std::fs::File::create(tmp(dir, "features.csv"))?);
+        let mut fh = String::from("t,wheel,station,quality");
+        for f in Feature::ALL {
+            let _ = write!(fh, ",{}", f.name());
+        }
+        writeln!(features, "{fh}")?;
+        Ok(CsvRecorder {
+            dir: dir.to_path_buf(),
+            series,
+            features,
+            line: String::with_capacity(4096),
+            error: None,
+        })
+    }
+
+    /// Flushes and renames the files into place.
+    pub fn commit(mut self) -> Result<()> {
+        if let Some(e) = self.error.take() {
+            return Err(e.into());
+        }
+        self.series.flush()?;
+        self.features.flush()?;
+        for name in ["timeseries.csv", "features.csv"] {
+            std::fs::rename(tmp(&self.dir, name), self.dir.join(name))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for CsvRecorder {
+    fn drop(&mut self) {
+        // A run that ended in an error leaves no partial file behind.
+        for name in ["timeseries.csv", "features.csv"] {
+            let _ = std::fs::remove_file(tmp(&self.dir, name));
+        }
+    }
+}
+
+impl StepObserver for CsvRecorder {
+    fn step(
+        &mut self,
+        car: &CarState,
+        controls: &Controls,
+        tires: &[TireState; 4],
+        estimates: &[Option<Estimate>; 4],
+    ) {
+        let l = &mut self.line;
+        l.clear();
+        let p = car.position;
+        let _ = write!(
+            l,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            car.t,
+            p[0],
+            p[1],
+            p[2],
+            car.yaw,
+            car.roll,
+            car.pitch,
+            car.vx,
+            car.vy,
+            car.yaw_rate,
+            car.ax,
+            car.ay,
+            controls.steer_sw,
+            controls.throttle,
+            controls.brake
+        );
+        for (s, e) in tires.iter().zip(estimates) {
+            for v in tire_values(s) {
+                let _ = write!(l, ",{v}");
+            }
+            match e {
+                Some(e) => {
+                    let _ = write!(l, ",{},{},{},{}", e.alpha, e.fz, e.fx, e.fy);
+                }
+                None => l.push_str(",,,,"),
+            }
+        }
+        l.push('\n');
+        if self.error.is_none()
+            && let Err(e) = self.series.write_all(l.as_bytes())
+        {
+            self.error = Some(e);
+        }
+    }
+
+    fn features(&mut self, f: &Features) {
+        let mut l = format!("{},{},{},{}", f.t, f.wheel, f.station, f.quality.0);
+        for v in f.values {
+            if v.is_finite() {
+                let _ = write!(l, ",{v}");
+            } else {
+                l.push(',');
+            }
+        }
+        l.push('\n');
+        if self.error.is_none()
+            && let Err(e) = self.features.write_all(l.as_bytes())
+        {
+            self.error = Some(e);
+        }
+    }
+
+    fn finish(&mut self, _summary: &RunSummary) -> Result<()> {
+        Ok(())
+    }
+}

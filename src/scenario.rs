@@ -1,0 +1,110 @@
+//! A scenario: one vehicle file and one maneuver file (plus command-line
+//! overrides), loaded and checked into one value the co-simulation runs.
+
+use crate::error::{InputError, Result};
+use crate::estimator::cascade::Cascade;
+use crate::maneuver::ManeuverSpec;
+use crate::sensor::SensorConfig;
+use crate::vehicle::VehicleModel;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Where the built-in files live (the crate root, so `cargo run` works from a
+/// clone; an installed binary finds them through `ITIRE_HOME`).
+pub fn data_root() -> PathBuf {
+    if let Ok(home) = std::env::var("ITIRE_HOME") {
+        return PathBuf::from(home);
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn default_vehicle_path() -> PathBuf {
+    data_root().join("vehicles/f3.toml")
+}
+
+pub fn maneuver_path(name: &str) -> PathBuf {
+    let p = Path::new(name);
+    if p.extension().is_some() || p.components().count() > 1 {
+        p.to_path_buf()
+    } else {
+        data_root().join("maneuvers").join(format!("{name}.toml"))
+    }
+}
+
+/// Settings of the co-simulation master.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CosimSettings {
+    /// Communication step [s].
+    pub step: f64,
+    /// Scoring starts this long after the start (sensors and estimator warm up).
+    pub warmup: f64,
+    /// Tire (and DAQ) temperature during the run [°C].
+    pub tire_temperature_c: f64,
+    /// Safety stop [s].
+    pub max_duration: f64,
+}
+
+impl Default for CosimSettings {
+    fn default() -> Self {
+        Self { step: 1e-3, warmup: 0.5, tire_temperature_c: 25.0, max_duration: 120.0 }
+    }
+}
+
+#[derive(Clone)]
+pub struct Scenario {
+    pub vehicle_path: PathBuf,
+    pub vehicle: VehicleModel,
+    pub maneuver_path: PathBuf,
+    pub maneuver: ManeuverSpec,
+    pub speed_kmh: f64,
+    pub seed: u64,
+    pub sensor: SensorConfig,
+    /// The calibrated estimator, when the vehicle has one.
+    pub estimator: Option<Arc<Cascade>>,
+    pub settings: CosimSettings,
+}
+
+impl Scenario {
+    pub fn load(
+        vehicle_path: &Path,
+        maneuver_path: &Path,
+        speed_kmh: Option<f64>,
+        seed: u64,
+        sensor_preset: Option<&str>,
+    ) -> Result<Scenario> {
+        let vehicle = VehicleModel::load(vehicle_path)?;
+        let maneuver = ManeuverSpec::load(maneuver_path)?;
+        let speed_kmh = speed_kmh.unwrap_or_else(|| maneuver.default_speed_kmh());
+        if !(speed_kmh.is_finite() && (5.0..=250.0).contains(&speed_kmh)) {
+            return Err(InputError::new(
+                "<command line>",
+                format!("speed {speed_kmh} km/h: expected 5 ..= 250"),
+            )
+            .field("--speed-kmh")
+            .into());
+        }
+        let sensor = SensorConfig::from_vehicle_table(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
+        let estimator = match &vehicle.config.estimator {
+            Some(e) => {
+                let dir = vehicle.base_dir.join(&e.dir);
+                if dir.join(crate::estimator::cascade::MANIFEST).exists() {
+                    Some(Arc::new(Cascade::load(&dir)?))
+                } else {
+                    None
+                }
+            }
+            None => None,
+        };
+        Ok(Scenario {
+            vehicle_path: vehicle_path.to_path_buf(),
+            vehicle,
+            maneuver_path: maneuver_path.to_path_buf(),
+            maneuver,
+            speed_kmh,
+            seed,
+            sensor,
+            estimator,
+            settings: CosimSettings::default(),
+        })
+    }
+}

@@ -1,0 +1,442 @@
+//! `itire sweep`: the scenarios of the seed's validation (DLC, LC, SWD at 30,
+//! 50 and 80 km/h) run in parallel, scored and tabulated as the seed's Table 1
+//! (fuzzy estimator: α, Fz, Fx, Fy per speed and wheel) and Table 3 (Fy: fuzzy
+//! against the Pacejka fit), with the seed's values beside ours.
+
+use crate::cosim::{self, RunOptions, RunResult, RunSummary, Trace, WheelScores};
+use crate::error::{Error, Result};
+use crate::metrics::ErrorAccumulator;
+use crate::scenario::{Scenario, maneuver_path};
+use crate::types::{Quantity, Wheel};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The seed's Table 1 (normalized errors of the fuzzy estimator), by speed,
+/// wheel (L1, R1, L2, R2) and quantity (α, Fz, Fx, Fy).
+pub const SEED_TABLE1: [(u32, [[f64; 4]; 4]); 3] = [
+    (
+        30,
+        [
+            [0.049, 0.063, 0.346, 0.156],
+            [0.023, 0.039, 0.419, 0.117],
+            [0.023, 0.039, 0.177, 0.121],
+            [0.027, 0.037, 0.233, 0.149],
+        ],
+    ),
+    (
+        50,
+        [
+            [0.022, 0.036, 0.361, 0.141],
+            [0.021, 0.036, 0.337, 0.151],
+            [0.024, 0.026, 0.152, 0.138],
+            [0.025, 0.025, 0.229, 0.146],
+        ],
+    ),
+    (
+        80,
+        [
+            [0.041, 0.026, 0.274, 0.119],
+            [0.026, 0.032, 0.256, 0.155],
+            [0.026, 0.025, 0.182, 0.142],
+            [0.024, 0.025, 0.201, 0.112],
+        ],
+    ),
+];
+
+/// The seed's Table 3: Fy normalized error, (fuzzy, Pacejka fit), by speed and wheel.
+pub const SEED_TABLE3: [(u32, [[f64; 2]; 4]); 3] = [
+    (30, [[0.156, 0.429], [0.117, 0.646], [0.121, 0.816], [0.149, 0.600]]),
+    (50, [[0.141, 0.316], [0.151, 0.471], [0.138, 0.567], [0.146, 0.402]]),
+    (80, [[0.119, 0.318], [0.155, 0.405], [0.142, 0.489], [0.112, 0.323]]),
+];
+
+/// The accuracy gates: the seed's worst Table 1 cells (α, Fz, Fx, Fy).
+pub const GATES: [f64; 4] = [0.049, 0.063, 0.419, 0.156];
+
+#[derive(Debug, Clone)]
+pub struct SweepSpec {
+    pub maneuvers: Vec<String>,
+    pub speeds_kmh: Vec<f64>,
+    pub vehicle: PathBuf,
+    pub seed: u64,
+    pub sensor_preset: Option<String>,
+    /// (i, n): run only jobs j with j % n == i − 1.
+    pub shard: Option<(usize, usize)>,
+    pub trace_every: Option<usize>,
+}
+
+/// One scenario of the sweep and what it gave.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub index: usize,
+    pub summary: serde_json::Value,
+    pub maneuver: String,
+    pub speed_kmh: f64,
+    pub scores: Vec<WheelScoresRecord>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct WheelScoresRecord {
+    pub wheel: Wheel,
+    /// Passage-instant accumulators per quantity (α, Fz, Fx, Fy).
+    pub passage: [ErrorAccumulator; 4],
+    pub held: [ErrorAccumulator; 4],
+    pub baseline_fy_passage: ErrorAccumulator,
+    pub baseline_fy_held: ErrorAccumulator,
+    pub estimates: u64,
+}
+
+fn record_of(index: usize, r: &RunResult) -> RunRecord {
+    RunRecord {
+        index,
+        summary: serde_json::to_value(&r.summary).unwrap_or_default(),
+        maneuver: r.summary.maneuver.clone(),
+        speed_kmh: r.summary.speed_kmh,
+        scores: Wheel::ALL
+            .iter()
+            .map(|&w| {
+                let s: &WheelScores = &r.scores[w.index()];
+                WheelScoresRecord {
+                    wheel: w,
+                    passage: s.passage,
+                    held: s.held,
+                    baseline_fy_passage: s.baseline_fy_passage,
+                    baseline_fy_held: s.baseline_fy,
+                    estimates: s.estimates,
+                }
+            })
+            .collect(),
+    }
+}
+
+/// The whole sweep's numbers, as `--json` writes them.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SweepReport {
+    pub seed: u64,
+    pub sensor_preset: String,
+    /// table1[speed][wheel][quantity]: passage-instant normalized error.
+    pub table1: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    /// The same, held estimate against the 1 kHz truth.
+    pub table1_held: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    /// table3[speed][wheel]{fuzzy, pacejka}.
+    pub table3: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    pub gates: Vec<GateResult>,
+    pub gates_passed: bool,
+    pub runs: Vec<RunRecord>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GateResult {
+    pub speed_kmh: String,
+    pub wheel: String,
+    pub quantity: String,
+    pub value: f64,
+    pub limit: f64,
+    pub passed: bool,
+}
+
+pub fn speed_key(v: f64) -> String {
+    if v.fract() == 0.0 { format!("{}", v as i64) } else { format!("{v}") }
+}
+
+/// Builds the tables from run records (also used to merge shards).
+pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> SweepReport {
+    runs.sort_by_key(|r| r.index);
+    let mut per_speed: BTreeMap<
+        String,
+        (f64, [[ErrorAccumulator; 4]; 4], [[ErrorAccumulator; 4]; 4], [ErrorAccumulator; 4]),
+    > = BTreeMap::new();
+    for r in &runs {
+        let e = per_speed.entry(speed_key(r.speed_kmh)).or_insert((
+            r.speed_kmh,
+            Default::default(),
+            Default::default(),
+            Default::default(),
+        ));
+        for s in &r.scores {
+            let w = s.wheel.index();
+            for q in 0..4 {
+                e.1[w][q].merge(&s.passage[q]);
+                e.2[w][q].merge(&s.held[q]);
+            }
+            e.3[w].merge(&s.baseline_fy_passage);
+        }
+    }
+    let mut table1 = BTreeMap::new();
+    let mut table1_held = BTreeMap::new();
+    let mut table3 = BTreeMap::new();
+    let mut gates = Vec::new();
+    for (key, (_, passage, held, base)) in &per_speed {
+        let mut t1 = BTreeMap::new();
+        let mut t1h = BTreeMap::new();
+        let mut t3 = BTreeMap::new();
+        for w in Wheel::ALL {
+            let mut cells = BTreeMap::new();
+            let mut cells_h = BTreeMap::new();
+            for q in Quantity::ALL {
+                let v = passage[w.index()][q as usize].normalized_error();
+                cells.insert(q.name().to_string(), v);
+                cells_h.insert(q.name().to_string(), held[w.index()][q as usize].normalized_error());
+                let limit = GATES[q as usize];
+                gates.push(GateResult {
+                    speed_kmh: key.clone(),
+                    wheel: w.name().into(),
+                    quantity: q.name().into(),
+                    value: v,
+                    limit,
+                    passed: v <= limit,
+                });
+            }
+            let fuzzy = cells[Quantity::Fy.name()];
+            let pacejka = base[w.index()].normalized_error();
+            gates.push(GateResult {
+                speed_kmh: key.clone(),
+                wheel: w.name().into(),
+                quantity: "fy_vs_pacejka".into(),
+                value: fuzzy,
+                limit: pacejka,
+                passed: fuzzy < pacejka,
+            });
+            t3.insert(
+                w.name().to_string(),
+                BTreeMap::from([("fuzzy".to_string(), fuzzy), ("pacejka".to_string(), pacejka)]),
+            );
+            t1.insert(w.name().to_string(), cells);
+            t1h.insert(w.name().to_string(), cells_h);
+        }
+        table1.insert(key.clone(), t1);
+        table1_held.insert(key.clone(), t1h);
+        table3.insert(key.clone(), t3);
+    }
+    let gates_passed = !gates.is_empty() && gates.iter().all(|g| g.passed);
+    SweepReport {
+        seed,
+        sensor_preset: sensor_preset.to_string(),
+        table1,
+        table1_held,
+        table3,
+        gates,
+        gates_passed,
+        runs,
+    }
+}
+
+pub struct SweepOutcome {
+    pub report: SweepReport,
+    pub traces: Vec<(String, f64, Trace)>,
+}
+
+/// Runs the sweep on a pool of `jobs` threads.
+pub fn run(spec: &SweepSpec, jobs: usize, progress: bool) -> Result<SweepOutcome> {
+    let mut scenarios = Vec::new();
+    for m in &spec.maneuvers {
+        for &v in &spec.speeds_kmh {
+            scenarios.push((m.clone(), v));
+        }
+    }
+    let selected: Vec<(usize, (String, f64))> = scenarios
+        .into_iter()
+        .enumerate()
+        .filter(|(j, _)| spec.shard.is_none_or(|(i, n)| j % n == i - 1))
+        .collect();
+    let loaded: Vec<(usize, Scenario)> = selected
+        .iter()
+        .map(|(j, (m, v))| {
+            Scenario::load(
+                &spec.vehicle,
+                &maneuver_path(m),
+                Some(*v),
+                spec.seed,
+                spec.sensor_preset.as_deref(),
+            )
+            .map(|s| (*j, s))
+        })
+        .collect::<Result<_>>()?;
+    let preset = loaded.first().map(|(_, s)| s.sensor.preset_name().to_string()).unwrap_or_default();
+    if loaded.iter().any(|(_, s)| s.estimator.is_none()) {
+        return Err(Error::Other(
+            "the vehicle has no calibrated estimator: run `itire calibrate` first".into(),
+        ));
+    }
+    let bar = if progress {
+        let pb = indicatif::ProgressBar::new(loaded.len() as u64);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(pb)
+    } else {
+        None
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| Error::Other(format!("thread pool: {e}")))?;
+    let results: Vec<Result<(usize, RunResult)>> = pool.install(|| {
+        loaded
+            .par_iter()
+            .map(|(j, s)| {
+                let r = cosim::run(s, RunOptions { trace_every: spec.trace_every, ..Default::default() });
+                if let Some(pb) = &bar {
+                    pb.inc(1);
+                    pb.set_message(format!("{} {} km/h", s.maneuver.name(), s.speed_kmh));
+                }
+                r.map(|r| (*j, r))
+            })
+            .collect()
+    });
+    if let Some(pb) = &bar {
+        pb.finish_and_clear();
+    }
+    let mut records = Vec::new();
+    let mut traces = Vec::new();
+    for r in results {
+        let (j, run) = r?;
+        records.push(record_of(j, &run));
+        if let Some(t) = run.trace {
+            traces.push((run.summary.maneuver.clone(), run.summary.speed_kmh, t));
+        }
+    }
+    Ok(SweepOutcome { report: report(spec.seed, &preset, records), traces })
+}
+
+fn seed_t1(speed: &str, w: Wheel, q: Quantity) -> Option<f64> {
+    SEED_TABLE1.iter().find(|(v, _)| v.to_string() == speed).map(|(_, t)| t[w.index()][q as usize])
+}
+
+fn seed_t3(speed: &str, w: Wheel) -> Option<[f64; 2]> {
+    SEED_TABLE3.iter().find(|(v, _)| v.to_string() == speed).map(|(_, t)| t[w.index()])
+}
+
+fn cell(v: f64) -> String {
+    if v.is_finite() { format!("{v:.3}") } else { "–".into() }
+}
+
+/// The report as Markdown: Table 1, Table 3, verdicts, gates.
+pub fn to_markdown(r: &SweepReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "## Table 1 — normalized error E = ε/σ of the fuzzy estimator (ours / seed)\n\n\
+         Passage-instant scoring (estimate vs. truth when its newest gauge crossed the patch centre); \
+         sensor preset `{}`, seed {}. α in the ISO-W convention (tan α = Vcy/|Vcx|).\n",
+        r.sensor_preset, r.seed
+    );
+    let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
+    let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
+    for (speed, wheels) in &r.table1 {
+        for w in Wheel::ALL {
+            let cells = &wheels[w.name()];
+            let mut row = format!("| {speed} | {} |", w.name());
+            for q in Quantity::ALL {
+                let seed = seed_t1(speed, w, q).map(|v| format!("{v:.3}")).unwrap_or_else(|| "–".into());
+                let _ = write!(row, " {} / {seed} |", cell(cells[q.name()]));
+            }
+            let _ = writeln!(s, "{row}");
+        }
+    }
+    let _ = writeln!(s, "\nHeld (zero-order) estimate against the 1 kHz truth:\n");
+    let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
+    let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
+    for (speed, wheels) in &r.table1_held {
+        for w in Wheel::ALL {
+            let cells = &wheels[w.name()];
+            let _ = writeln!(
+                s,
+                "| {speed} | {} | {} | {} | {} | {} |",
+                w.name(),
+                cell(cells["alpha"]),
+                cell(cells["fz"]),
+                cell(cells["fx"]),
+                cell(cells["fy"])
+            );
+        }
+    }
+    let _ = writeln!(s, "\n## Table 3 — Fy normalized error: fuzzy vs. Pacejka fit (ours / seed)\n");
+    let _ = writeln!(s, "The Pacejka fit (seed Eq. 9, fitted to the rig data) is fed the true α and Fz.\n");
+    let _ = writeln!(s, "| km/h | tire | fuzzy | Pacejka fit |");
+    let _ = writeln!(s, "|---:|:---:|---:|---:|");
+    for (speed, wheels) in &r.table3 {
+        for w in Wheel::ALL {
+            let c = &wheels[w.name()];
+            let seed = seed_t3(speed, w);
+            let _ = writeln!(
+                s,
+                "| {speed} | {} | {} / {} | {} / {} |",
+                w.name(),
+                cell(c["fuzzy"]),
+                seed.map(|v| format!("{:.3}", v[0])).unwrap_or_default(),
+                cell(c["pacejka"]),
+                seed.map(|v| format!("{:.3}", v[1])).unwrap_or_default()
+            );
+        }
+    }
+    let _ = writeln!(s, "\n## Runs\n");
+    let _ = writeln!(s, "| maneuver | km/h | duration s | max ay m/s² | cones hit | verdict |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---|");
+    for run in &r.runs {
+        let sm = &run.summary;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.2} | {:.2} | {} | {} |",
+            run.maneuver,
+            run.speed_kmh,
+            sm["duration_s"].as_f64().unwrap_or(f64::NAN),
+            sm["max_ay_mps2"].as_f64().unwrap_or(f64::NAN),
+            sm["cones_hit"],
+            verdict_text(sm)
+        );
+    }
+    let failed: Vec<&GateResult> = r.gates.iter().filter(|g| !g.passed).collect();
+    let _ = writeln!(
+        s,
+        "\n## Gates\n\n{} of {} gates passed (α ≤ {}, Fz ≤ {}, Fx ≤ {}, Fy ≤ {}, fuzzy Fy < Pacejka Fy).",
+        r.gates.len() - failed.len(),
+        r.gates.len(),
+        GATES[0],
+        GATES[1],
+        GATES[2],
+        GATES[3]
+    );
+    for g in failed {
+        let _ = writeln!(
+            s,
+            "- FAILED {} km/h {} {}: {:.3} (limit {:.3})",
+            g.speed_kmh, g.wheel, g.quantity, g.value, g.limit
+        );
+    }
+    s
+}
+
+fn verdict_text(summary: &serde_json::Value) -> String {
+    let v = &summary["verdict"];
+    if let Some(swd) = v.get("swd").filter(|x| !x.is_null()) {
+        return format!("SWD {}", swd.get("summary").and_then(|x| x.as_str()).unwrap_or(&swd.to_string()));
+    }
+    v.get("summary").and_then(|x| x.as_str()).map(str::to_string).unwrap_or_default()
+}
+
+/// Joins the JSON parts of a sharded sweep.
+pub fn merge(parts: &[SweepReport]) -> Result<SweepReport> {
+    let first = parts.first().ok_or_else(|| Error::usage("merge needs at least one part"))?;
+    let mut runs = Vec::new();
+    for p in parts {
+        if p.seed != first.seed || p.sensor_preset != first.sensor_preset {
+            return Err(Error::usage("the parts come from sweeps with different seeds or sensor presets"));
+        }
+        runs.extend(p.runs.iter().cloned());
+    }
+    runs.sort_by_key(|r| r.index);
+    runs.dedup_by_key(|r| r.index);
+    Ok(report(first.seed, &first.sensor_preset, runs))
+}
+
+/// Keeps the summaries of a sweep typed for callers that want them.
+pub fn summaries(r: &SweepReport) -> Vec<RunSummary> {
+    r.runs.iter().filter_map(|x| serde_json::from_value(x.summary.clone()).ok()).collect()
+}

@@ -1,0 +1,157 @@
+//! The built-in car against closed-form checks (research/vehicle.md §5).
+
+use itire::Wheel;
+use itire::tire::SlipInput;
+use itire::vehicle::{Controls, Vehicle, VehicleModel};
+use std::path::Path;
+
+const DT: f64 = 1e-3;
+
+fn model() -> VehicleModel {
+    VehicleModel::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3.toml"))).expect("f3.toml")
+}
+
+/// Runs `seconds` with a speed-holding throttle and the given steering-wheel
+/// program; returns the car after the run.
+fn drive(model: VehicleModel, speed: f64, seconds: f64, steer: impl Fn(f64) -> f64) -> Vehicle {
+    let mut car = Vehicle::new(model, DT);
+    car.reset(0.0, 0.0, 0.0, speed);
+    let mut integral = 0.0;
+    let steps = (seconds / DT).round() as usize;
+    for _ in 0..steps {
+        let s = car.state();
+        let err = speed - s.vx;
+        integral += err * DT;
+        let u = 0.3 * err + 0.3 * integral;
+        let controls = Controls { steer_sw: steer(s.t), throttle: u.max(0.0), brake: (-u).max(0.0) * 0.2 };
+        car.step(controls).expect("step");
+    }
+    car
+}
+
+#[test]
+fn static_equilibrium_carries_the_weight_split_by_the_cg() {
+    let m = model();
+    let c = m.config.chassis.clone();
+    let mut car = Vehicle::new(m, DT);
+    car.reset(0.0, 0.0, 0.0, 0.0);
+    for _ in 0..3000 {
+        car.step(Controls::default()).unwrap();
+    }
+    let fz: Vec<f64> = car.tire_states().iter().map(|s| s.fz).collect();
+    let total: f64 = fz.iter().sum();
+    let weight = c.mass_kg * 9.81;
+    assert!((total - weight).abs() / weight < 0.005, "sum {total} vs m·g {weight}");
+    let front_share = (fz[0] + fz[1]) / total;
+    let expected = (c.wheelbase_m - c.cg_to_front_axle_m) / c.wheelbase_m;
+    assert!((front_share - expected).abs() / expected < 0.005, "front share {front_share} vs {expected}");
+    let s = car.state();
+    assert!(s.position[0].abs() < 1e-3 && s.position[1].abs() < 1e-3, "drifted to {:?}", s.position);
+}
+
+#[test]
+fn steady_state_matches_the_linear_bicycle_model_and_the_load_transfer_balance() {
+    for speed_kmh in [30.0, 50.0, 80.0] {
+        let m = model();
+        let v: f64 = speed_kmh / 3.6;
+        let c = m.config.chassis.clone();
+        let ratio = m.config.steering.ratio;
+        // A small road-wheel angle keeps |ay| near 0.1 g: linear tires.
+        let delta = (0.1 * 9.81 * c.wheelbase_m / (v * v)).min(0.02);
+        let car = drive(m.clone(), v, 8.0, |t| (t / 2.0).min(1.0) * delta * ratio);
+        let s = car.state();
+        // Axle cornering stiffnesses at the loads the car actually runs at.
+        let states = car.tire_states();
+        let kya = |w: Wheel| {
+            let st = &states[w.index()];
+            let input = SlipInput { fz: st.fz, vx: v, pressure: st.pressure, ..Default::default() };
+            car.tire(w).eval(&input, false).kya.abs()
+        };
+        let cf = kya(Wheel::L1) + kya(Wheel::R1);
+        let cr = kya(Wheel::L2) + kya(Wheel::R2);
+        let a = c.cg_to_front_axle_m;
+        let b = c.wheelbase_m - a;
+        let l = c.wheelbase_m;
+        let k = c.mass_kg / l * (b / cf - a / cr);
+        let r_lin = v * delta / (l + k * v * v);
+        let err = (s.yaw_rate - r_lin) / r_lin;
+        assert!(err.abs() < 0.02, "{speed_kmh} km/h: r = {} vs {r_lin} ({:.2} %)", s.yaw_rate, 100.0 * err);
+
+        let dfz_f = 0.5 * (states[0].fz - states[1].fz).abs();
+        let dfz_r = 0.5 * (states[2].fz - states[3].fz).abs();
+        let lhs = dfz_f * c.track_front_m + dfz_r * c.track_rear_m;
+        let rhs = c.mass_kg * s.ay.abs() * s.position[2];
+        assert!((lhs - rhs).abs() / rhs < 0.02, "{speed_kmh} km/h: ΔFz·t {lhs} vs m·ay·h {rhs}");
+    }
+}
+
+#[test]
+fn coast_down_with_aero_only_follows_the_closed_form() {
+    let mut m = model();
+    m.config.driveline.engine_brake_nm = 0.0;
+    m.front_tire.disable_rolling_resistance();
+    m.rear_tire.disable_rolling_resistance();
+    let c = m.config.chassis.clone();
+    let aero = m.config.aero.clone();
+    let inertia = 2.0 * (m.config.tires.spin_inertia_front_kgm2 + m.config.tires.spin_inertia_rear_kgm2);
+    let r = m.front_tire.unloaded_radius;
+    // The spinning wheels add their inertia to the translating mass.
+    let m_eff = c.mass_kg + inertia / (r * r);
+    let k = 0.5 * aero.air_density_kgpm3 * aero.drag_area_m2 / m_eff;
+    let v0 = 80.0 / 3.6;
+    let mut car = Vehicle::new(m, DT);
+    car.reset(0.0, 0.0, 0.0, v0);
+    for i in 1..=10_000 {
+        car.step(Controls::default()).unwrap();
+        if i % 1000 == 0 {
+            let t = i as f64 * DT;
+            let expected = v0 / (1.0 + k * v0 * t);
+            let v = car.state().vx;
+            assert!((v - expected).abs() / expected < 0.01, "t = {t}: v = {v} vs {expected}");
+        }
+    }
+}
+
+fn history_of(steer_sign: f64) -> Vec<[f64; 4]> {
+    let mut car = Vehicle::new(model(), DT);
+    car.reset(0.0, 0.0, 0.0, 50.0 / 3.6);
+    let mut out = Vec::new();
+    for i in 0..4000 {
+        let t = i as f64 * DT;
+        let sw = steer_sign * 0.5 * (2.0 * std::f64::consts::PI * 0.5 * t).sin();
+        car.step(Controls { steer_sw: sw, throttle: 0.05, brake: 0.0 }).unwrap();
+        let s = car.state();
+        out.push([s.position[0], s.position[1], s.yaw, s.yaw_rate]);
+    }
+    out
+}
+
+#[test]
+fn mirrored_inputs_give_a_mirrored_trajectory() {
+    let left = history_of(1.0);
+    let right = history_of(-1.0);
+    let y_max = left.iter().map(|h| h[1].abs()).fold(0.0, f64::max);
+    assert!(y_max > 0.5, "the car should have turned (y max {y_max})");
+    for (a, b) in left.iter().zip(&right) {
+        assert!((a[0] - b[0]).abs() <= 1e-9 * a[0].abs().max(1.0), "x {} vs {}", a[0], b[0]);
+        assert!((a[1] + b[1]).abs() <= 1e-9 * y_max, "y {} vs {}", a[1], b[1]);
+        assert!((a[2] + b[2]).abs() <= 1e-9, "yaw {} vs {}", a[2], b[2]);
+    }
+}
+
+#[test]
+fn two_runs_with_the_same_inputs_are_bit_identical() {
+    let hash = |h: &[[f64; 4]]| {
+        let mut x: u64 = 0xcbf2_9ce4_8422_2325;
+        for row in h {
+            for v in row {
+                for b in v.to_bits().to_le_bytes() {
+                    x ^= b as u64;
+                    x = x.wrapping_mul(0x100_0000_01b3);
+                }
+            }
+        }
+        x
+    };
+    assert_eq!(hash(&history_of(1.0)), hash(&history_of(1.0)));
+}
