@@ -2,7 +2,8 @@
 
 mod baseline {
     use itire::estimator::baseline::lm::{
-        LeastSquaresProblem, LmOptions, central_difference_jacobian, levenberg_marquardt, parameter_covariance,
+        LeastSquaresProblem, LmOptions, central_difference_jacobian, levenberg_marquardt,
+        parameter_covariance,
     };
     use itire::estimator::baseline::{FitError, PacejkaFit};
     use nalgebra::DMatrix;
@@ -144,7 +145,10 @@ mod baseline {
         ));
         assert!(matches!(levenberg_marquardt(&SqrtDomain, &[-1.0], &o), Err(FitError::NonFinite { .. })));
         let bad = LmOptions { xtol: f64::NAN, ..LmOptions::default() };
-        assert!(matches!(levenberg_marquardt(&Rosenbrock, &[0.0, 0.0], &bad), Err(FitError::InvalidOptions(_))));
+        assert!(matches!(
+            levenberg_marquardt(&Rosenbrock, &[0.0, 0.0], &bad),
+            Err(FitError::InvalidOptions(_))
+        ));
         // n < p
         assert!(matches!(
             levenberg_marquardt(&Decay { t: vec![0.0, 1.0], y: vec![1.0, 2.0] }, &[1.0, 1.0, 1.0], &o),

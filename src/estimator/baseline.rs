@@ -28,6 +28,13 @@
 //! for α > 0) the fit returns a negative peak factor D (negative `a`, `b`).
 //! The model is invariant under (B, D) → (−B, −D) and (C, D) → (−C, −D); the
 //! fit reports the canonical representative with B ≥ 0 and C ≥ 0.
+//!
+//! **Caveat on the bounds.** Like MATLAB's, the bounds are linearised (Wald)
+//! bounds. For B, E and C they are only as good as the data pin the curve's
+//! shape: when the data barely pass the force peak, or for E ≥ 0 shapes
+//! where a competing E ≈ 1, C ≈ 2.4 minimum exists, their coverage in Monte
+//! Carlo tests drops to ~65–75 % (a, b, c, d stay ≈ 95 %); with the peak well
+//! inside the data (e.g. B = 25/rad, E = −1 on 0–10°) coverage is ≈ 95 %.
 
 use serde::{Deserialize, Serialize};
 
@@ -301,11 +308,12 @@ pub mod lm {
                 m[(i, i)] += mu;
             }
             let rhs = DVector::from_fn(p, |i, _| -g[i] * s[i]);
-            let step = m.clone().cholesky().map(|ch| ch.solve(&rhs)).filter(|h| h.iter().all(|v| v.is_finite()));
+            let step =
+                m.clone().cholesky().map(|ch| ch.solve(&rhs)).filter(|h| h.iter().all(|v| v.is_finite()));
             let Some(ht) = step else {
                 mu *= nu;
                 nu *= 2.0;
-                if !(mu < 1e32) {
+                if mu.is_nan() || mu >= 1e32 {
                     break Termination::DampingOverflow;
                 }
                 continue;
@@ -353,7 +361,7 @@ pub mod lm {
             } else {
                 mu *= nu;
                 nu *= 2.0;
-                if !(mu < 1e32) {
+                if mu.is_nan() || mu >= 1e32 {
                     break Termination::DampingOverflow;
                 }
             }
@@ -404,7 +412,8 @@ pub mod lm {
         }
         let finite = js.iter().all(|v| v.is_finite());
         let r = if n > p && finite { js.qr().r() } else { js };
-        let svd = if finite { nalgebra::linalg::SVD::try_new(r, false, true, f64::EPSILON, 10_000) } else { None };
+        let svd =
+            if finite { nalgebra::linalg::SVD::try_new(r, false, true, f64::EPSILON, 10_000) } else { None };
         let mut cov_s = DMatrix::<f64>::zeros(p, p);
         let mut rank = 0;
         match svd.as_ref().and_then(|s| s.v_t.as_ref().map(|vt| (s, vt))) {
@@ -474,7 +483,7 @@ pub mod stats {
 
     /// ln Γ(x) for x > 0 (NaN otherwise).
     pub fn ln_gamma(x: f64) -> f64 {
-        if !(x > 0.0) || !x.is_finite() {
+        if x.is_nan() || x <= 0.0 || !x.is_finite() {
             return f64::NAN;
         }
         if x < 0.5 {
@@ -620,7 +629,7 @@ pub mod stats {
     /// Upper tail of Student's t with ν degrees of freedom, P(T > t).
     /// ν = ∞ gives the normal tail.
     pub fn student_t_sf(t: f64, dof: f64) -> f64 {
-        if t.is_nan() || !(dof > 0.0) {
+        if t.is_nan() || dof.is_nan() || dof <= 0.0 {
             return f64::NAN;
         }
         if dof.is_infinite() {
@@ -701,8 +710,9 @@ pub mod stats {
         let q = 1.0 - p;
         // Starting value: a logistic-type approximation, then Newton.
         let t = (-2.0 * q.ln()).sqrt();
-        let x0 = t - (2.515_517 + 0.802_853 * t + 0.010_328 * t * t)
-            / (1.0 + 1.432_788 * t + 0.189_269 * t * t + 0.001_308 * t * t * t);
+        let x0 = t
+            - (2.515_517 + 0.802_853 * t + 0.010_328 * t * t)
+                / (1.0 + 1.432_788 * t + 0.189_269 * t * t + 0.001_308 * t * t * t);
         invert_sf(q, x0.max(0.0), normal_sf, |z| (-0.5 * z * z).exp() / (2.0 * PI).sqrt())
     }
 
@@ -722,7 +732,7 @@ pub mod stats {
     /// (`dof` > 0, may be non-integer; `f64::INFINITY` gives the normal
     /// quantile). Returns NaN on invalid input, ±∞ at p = 0 and 1.
     pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
-        if !(0.0..=1.0).contains(&p) || !(dof > 0.0) {
+        if !(0.0..=1.0).contains(&p) || dof.is_nan() || dof <= 0.0 {
             return f64::NAN;
         }
         if p == 0.0 {
@@ -1031,7 +1041,13 @@ fn validate(alpha: &[f64], fz: &[f64], fy: &[f64], options: &FitOptions) -> Resu
 
 /// Linear least squares for (a, b, c, d) with (B, E, C) fixed; returns the
 /// full parameter vector and its SSE.
-fn linear_subfit(alpha: &[f64], fz: &[f64], fy: &[f64], bec: [f64; 3], fz_scale: f64) -> Option<([f64; 7], f64)> {
+fn linear_subfit(
+    alpha: &[f64],
+    fz: &[f64],
+    fy: &[f64],
+    bec: [f64; 3],
+    fz_scale: f64,
+) -> Option<([f64; 7], f64)> {
     use nalgebra::{Matrix4, Vector4};
     let [big_b, big_e, big_c] = bec;
     let shape = |al: f64| {
@@ -1040,12 +1056,14 @@ fn linear_subfit(alpha: &[f64], fz: &[f64], fy: &[f64], bec: [f64; 3], fz_scale:
     };
     let mut ata = Matrix4::<f64>::zeros();
     let mut aty = Vector4::<f64>::zeros();
+    let mut yty = 0.0;
     for i in 0..fy.len() {
         let s = shape(alpha[i]);
         let f = fz[i] / fz_scale;
         let row = Vector4::new(f * f * s, s, f, 1.0);
         ata += row * row.transpose();
         aty += row * fy[i];
+        yty += fy[i] * fy[i];
     }
     // Column equilibration before Cholesky.
     let dg = Vector4::from_fn(|i, _| {
@@ -1058,15 +1076,16 @@ fn linear_subfit(alpha: &[f64], fz: &[f64], fy: &[f64], bec: [f64; 3], fz_scale:
     let m = Matrix4::from_fn(|i, j| ata[(i, j)] * dg[i] * dg[j]);
     let rhs = aty.component_mul(&dg);
     let sol = m.cholesky()?.solve(&rhs).component_mul(&dg);
-    let params =
-        [big_b, big_e, big_c, sol[0] / (fz_scale * fz_scale), sol[1], sol[2] / fz_scale, sol[3]];
-    let model = PacejkaFit::from_params(&params)?;
-    let sse: f64 = (0..fy.len()).map(|i| (model.eval(alpha[i], fz[i]) - fy[i]).powi(2)).sum();
+    let params = [big_b, big_e, big_c, sol[0] / (fz_scale * fz_scale), sol[1], sol[2] / fz_scale, sol[3]];
+    // SSE of the linear least-squares solution, yᵀy − θᵀAᵀy (accurate
+    // enough to rank starts, and saves a second pass over the data).
+    let sse = (yty - sol.dot(&aty)).max(0.0);
     sse.is_finite().then_some((params, sse))
 }
 
-/// Groups the loads: distinct levels (gap > 2 % of the range) if at most 12,
-/// otherwise 8 equal-count bins. Returns index lists.
+/// Groups the loads: distinct levels (gap > 2 % of the range) if there are
+/// 3..=12 of them (or few distinct values), otherwise 8 equal-count bins.
+/// Returns index lists.
 fn load_groups(fz: &[f64]) -> Vec<Vec<usize>> {
     let mut idx: Vec<usize> = (0..fz.len()).collect();
     idx.sort_by(|&i, &j| fz[i].total_cmp(&fz[j]));
@@ -1082,7 +1101,11 @@ fn load_groups(fz: &[f64]) -> Vec<Vec<usize>> {
             g.push(w[1]);
         }
     }
-    if groups.len() > 12 {
+    // Continuous loads (no clear levels): equal-count bins instead.
+    let mut distinct: Vec<f64> = fz.to_vec();
+    distinct.sort_by(f64::total_cmp);
+    distinct.dedup();
+    if groups.len() > 12 || (groups.len() < 3 && distinct.len() > 12) {
         let k = 8;
         let n = idx.len();
         groups = (0..k).map(|b| idx[b * n / k..(b + 1) * n / k].to_vec()).filter(|g| !g.is_empty()).collect();
@@ -1119,7 +1142,11 @@ fn heuristic_start(alpha: &[f64], fz: &[f64], fy: &[f64]) -> Option<[f64; 7]> {
         let mfz = g.iter().map(|&i| fz[i]).sum::<f64>() / g.len() as f64;
         let amin = g.iter().map(|&i| alpha[i].abs()).fold(f64::INFINITY, f64::min);
         let near: Vec<usize> = g.iter().copied().filter(|&i| alpha[i].abs() <= amin + 1e-12).collect();
-        let sv = if amin <= 0.1 * amax { near.iter().map(|&i| fy[i]).sum::<f64>() / near.len() as f64 } else { 0.0 };
+        let sv = if amin <= 0.1 * amax {
+            near.iter().map(|&i| fy[i]).sum::<f64>() / near.len() as f64
+        } else {
+            0.0
+        };
         let (mut dpk, mut dabs) = (0.0, -1.0);
         for &i in g {
             let v = fy[i] - sv;
@@ -1146,8 +1173,10 @@ fn heuristic_start(alpha: &[f64], fz: &[f64], fy: &[f64]) -> Option<[f64; 7]> {
     let fz2: Vec<f64> = g_fz.iter().map(|f| f * f).collect();
     let (b, a) = line_fit(&fz2, &g_d).unwrap_or((g_d[0], 0.0));
     let mean_fz = fz.iter().sum::<f64>() / fz.len() as f64;
-    let ks: Vec<(f64, f64)> = g_fz.iter().zip(&g_k).filter(|(_, k)| k.is_finite()).map(|(f, k)| (*f, *k)).collect();
-    let k_mean = if ks.is_empty() { f64::NAN } else { ks.iter().map(|(_, k)| k).sum::<f64>() / ks.len() as f64 };
+    let ks: Vec<(f64, f64)> =
+        g_fz.iter().zip(&g_k).filter(|(_, k)| k.is_finite()).map(|(f, k)| (*f, *k)).collect();
+    let k_mean =
+        if ks.is_empty() { f64::NAN } else { ks.iter().map(|(_, k)| k).sum::<f64>() / ks.len() as f64 };
     let big_c = 1.3;
     let d_mean = a * mean_fz * mean_fz + b;
     let mut big_b = k_mean / (big_c * d_mean);
@@ -1268,7 +1297,9 @@ pub fn fit(alpha: &[f64], fz: &[f64], fy: &[f64], options: &FitOptions) -> Resul
     let sst: f64 = fy.iter().map(|y| (y - mean).powi(2)).sum();
     let r_squared = 1.0 - sse / sst;
     let adj_r_squared = 1.0 - (sse / dof as f64) / (sst / (n - 1) as f64);
-    let range = |v: &[f64]| [v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)];
+    let range = |v: &[f64]| {
+        [v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)]
+    };
     Ok(FitReport {
         model,
         coefficients,
@@ -1295,7 +1326,7 @@ pub fn fit(alpha: &[f64], fz: &[f64], fy: &[f64], options: &FitOptions) -> Resul
 }
 
 /// Formats a number with 5 significant digits, MATLAB-like exponent form
-/// (`7.4350e-04`) outside [1e-3, 1e5).
+/// (`7.4350e-04`) outside [1e-3, 1e4).
 fn fmt_num(x: f64) -> String {
     if x.is_nan() {
         return "NaN".into();
@@ -1307,7 +1338,7 @@ fn fmt_num(x: f64) -> String {
         return "0".into();
     }
     let e = x.abs().log10().floor() as i32;
-    if !(-3..5).contains(&e) {
+    if !(-3..4).contains(&e) {
         let s = format!("{x:.4e}");
         match s.split_once('e') {
             Some((m, ex)) => {
@@ -1365,7 +1396,11 @@ impl FitReport {
             self.total_iterations,
             self.jacobian_rank,
             self.p,
-            if self.rank_deficient { " (rank deficient: unidentifiable coefficients have infinite bounds)" } else { "" },
+            if self.rank_deficient {
+                " (rank deficient: unidentifiable coefficients have infinite bounds)"
+            } else {
+                ""
+            },
         ));
         s
     }
