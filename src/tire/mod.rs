@@ -7,12 +7,15 @@
 //! - [`MagicFormula::new`], [`MagicFormula::eval`], [`MagicFormula::relaxation_lengths`],
 //!   [`MagicFormula::contact_patch`], [`MagicFormula::effective_rolling_radius`]
 //! - [`SlipLag`] first-order transient slip states.
+//!
+//! Mirroring: a tire mounted on the side opposite to the file's TYRESIDE is
+//! evaluated with `mirrored = params.needs_mirror(mounted_side)`.
 
 pub mod cli;
 pub mod mf;
 pub mod tir;
 pub mod transient;
 
-pub use mf::{ClampCounts, Clamped, MagicFormula, MfOptions, MfOutput, SlipInput};
-pub use tir::{Side, TireParams};
+pub use mf::{ClampCounts, Clamped, MagicFormula, MfOptions, MfOutput, SlipInput, bench_eval};
+pub use tir::{MfCoeffs, MfVersion, RawEntry, RawValue, RelaxModel, Side, TireParams};
 pub use transient::SlipLag;

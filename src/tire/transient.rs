@@ -1,4 +1,25 @@
-//! First-order transient slip (contact-point deflection form).
+//! First-order transient slip (contact-point deflection form, ISO-W signs):
+//!
+//! ```text
+//! du/dt = −Vsx − |Vcx|·u/σκ      κ' = u/σκ
+//! dv/dt =  Vsy − |Vcx|·v/σα      α' = atan(v/σα)
+//! ```
+//!
+//! In steady state κ' = −Vsx/|Vcx| = κ and α' = atan(Vsy/|Vcx|) = α; the time
+//! constant is σ/|Vcx|. Unlike slips computed from speeds, the states stay
+//! finite at Vcx = 0, so a car can start from rest: the tread deflection builds
+//! up from the slip speed alone.
+
+/// Shortest relaxation length used [m]: keeps κ' = u/σ finite when the load
+/// (and with it σ) drops to zero.
+pub const SIGMA_MIN: f64 = 1e-4;
+
+/// Largest |κ'| the deflection state may represent; stops the state winding up
+/// without bound while a wheel spins or locks at standstill.
+pub const KAPPA_STATE_LIMIT: f64 = 2.0;
+
+/// Largest |α'| [rad] the deflection state may represent.
+pub const ALPHA_STATE_LIMIT: f64 = 1.4;
 
 /// Tread deflection states u (longitudinal) and v (lateral) [m].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -8,9 +29,21 @@ pub struct SlipLag {
 }
 
 impl SlipLag {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Lagged (κ', α') of the current states for these relaxation lengths.
+    pub fn slips(&self, sigma_kappa: f64, sigma_alpha: f64) -> (f64, f64) {
+        (self.u / sigma_kappa.max(SIGMA_MIN), (self.v / sigma_alpha.max(SIGMA_MIN)).atan())
+    }
+
     /// Advances the deflections over `dt` and returns the lagged (κ', α').
     /// `vsx` = Vcx − Ω·Re, `vsy` = Vcy (wheel frame), `vcx` the longitudinal
     /// speed, σκ and σα the relaxation lengths.
+    ///
+    /// The inputs are held over the step and the linear ODEs are integrated
+    /// exactly, so the update is stable for any dt·|Vcx|/σ.
     pub fn step(
         &mut self,
         dt: f64,
@@ -20,7 +53,34 @@ impl SlipLag {
         sigma_kappa: f64,
         sigma_alpha: f64,
     ) -> (f64, f64) {
-        let _ = (dt, vsx, vsy, vcx, sigma_kappa, sigma_alpha);
-        todo!()
+        let sk = if sigma_kappa.is_finite() { sigma_kappa.max(SIGMA_MIN) } else { SIGMA_MIN };
+        let sa = if sigma_alpha.is_finite() { sigma_alpha.max(SIGMA_MIN) } else { SIGMA_MIN };
+        let dt = if dt > 0.0 { dt } else { 0.0 };
+        let speed = if vcx.is_finite() { vcx.abs() } else { 0.0 };
+        self.u = relax(self.u, -vsx, speed / sk, dt);
+        self.v = relax(self.v, vsy, speed / sa, dt);
+        self.u = self.u.clamp(-KAPPA_STATE_LIMIT * sk, KAPPA_STATE_LIMIT * sk);
+        let vmax = ALPHA_STATE_LIMIT.tan() * sa;
+        self.v = self.v.clamp(-vmax, vmax);
+        if !self.u.is_finite() {
+            self.u = 0.0;
+        }
+        if !self.v.is_finite() {
+            self.v = 0.0;
+        }
+        (self.u / sk, (self.v / sa).atan())
     }
+
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// Exact solution of dx/dt = f − k·x over dt with f and k held.
+#[inline]
+fn relax(x: f64, f: f64, k: f64, dt: f64) -> f64 {
+    let kdt = k * dt;
+    // (1 − e^(−k·dt))/k, which tends to dt as k → 0.
+    let gain = if kdt > 1e-12 { -(-kdt).exp_m1() / k } else { dt };
+    x * (-kdt).exp() + f * gain
 }
