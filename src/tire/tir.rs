@@ -621,6 +621,9 @@ impl TireParams {
             ("PCY1", "Fy shape factor"),
             ("PDY1", "Fy friction"),
             ("PKY1", "Fy cornering stiffness"),
+            ("QBZ1", "Mz trail slope"),
+            ("QCZ1", "Mz trail shape factor"),
+            ("QDZ1", "Mz peak trail"),
         ] {
             if !has(k) {
                 return Err(missing(k, why));
