@@ -14,7 +14,7 @@ use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wan
 use crate::fit;
 use crate::metrics::ErrorAccumulator;
 use crate::rig::{self, Doe, RigCondition, RigRow, RigSettings};
-use crate::scenario::default_vehicle_path;
+use crate::scenario::{AXLE_DIRS, default_vehicle_path};
 use crate::sensor::SensorConfig;
 use crate::types::{Feature, Quantity, Wheel};
 use crate::vehicle::VehicleModel;
@@ -37,6 +37,9 @@ pub struct RigArgs {
     /// Sensor unit on the rig: `rig` (the calibration tire) or a car wheel (L1, R1, L2, R2).
     #[arg(long, default_value = "rig")]
     pub unit: String,
+    /// Which of the car's tires goes on the rig: `front` or `rear`.
+    #[arg(long, default_value = "front")]
+    pub axle: String,
     /// Write PNG plots of the main trends.
     #[arg(long)]
     pub plots: bool,
@@ -86,7 +89,12 @@ pub fn run_rig(a: &RigArgs) -> Result<()> {
     let doe = doe_by_name(&a.preset, &model)?;
     let settings = RigSettings { seed: a.seed, unit: a.unit.clone(), ..Default::default() };
     let pb = progress(doe.conditions().len() as u64, "rig");
-    let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &settings, Some(&pb));
+    let tire = match a.axle.as_str() {
+        "front" => &model.front_tire,
+        "rear" => &model.rear_tire,
+        other => return Err(Error::usage(format!("--axle `{other}`: expected `front` or `rear`"))),
+    };
+    let rows = rig::run_doe(tire, &sensor, &doe, &settings, Some(&pb));
     pb.finish_and_clear();
     std::fs::create_dir_all(&a.out)?;
     rig::write_csv(&a.out.join("rig.csv"), &rows)?;
@@ -344,32 +352,6 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let model = VehicleModel::load(&vehicle)?;
     let sensor = sensor_of(&vehicle, &model)?;
-    let doe = Doe::vehicle(model.config.tires.pressure_front_bar);
-    let rows = match &a.rig {
-        Some(path) => rig::from_csv(path)?,
-        None => {
-            let settings = RigSettings { seed: a.seed, ..Default::default() };
-            let pb = progress(doe.conditions().len() as u64, "rig");
-            let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &settings, Some(&pb));
-            pb.finish_and_clear();
-            rows
-        }
-    };
-    let doe_json = match &a.rig {
-        Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
-        None => serde_json::to_value(&doe).unwrap_or_default(),
-    };
-    let mut learned =
-        learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, sensor.preset_name())?;
-    for w in Wheel::ALL {
-        let scale = span_check(model.tire_params(w), &sensor, w.name(), model.pressure(w) / 1e5, a.seed);
-        learned.manifest.unit_scales.push((w.name().to_string(), scale));
-    }
-    let alpha: Vec<f64> = rows.iter().map(|r| r.condition.alpha_deg.to_radians()).collect();
-    let fz: Vec<f64> = rows.iter().map(|r| r.condition.fz).collect();
-    let fy: Vec<f64> = rows.iter().map(|r| r.fy).collect();
-    let fit = PacejkaFit::fit(&alpha, &fz, &fy, &FitOptions::default())?;
-    learned.manifest.baseline = Some(fit.model);
     let out = match &a.out {
         Some(o) => o.clone(),
         None => match &model.config.estimator {
@@ -377,18 +359,52 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             None => PathBuf::from("out/estimator"),
         },
     };
-    Cascade::save(&out, &learned.manifest, &learned.defs)?;
-    println!("{}", learned.report);
-    println!("## Span check of the car's tires (scale per gauge ch1 / ch2 / ch3)\n");
-    for (u, s) in &learned.manifest.unit_scales {
-        println!(
-            "- {u}: {:.4} / {:.4} / {:.4}",
-            s[Feature::Ey1f.index()],
-            s[Feature::Ex.index()],
-            s[Feature::Ey2f.index()]
-        );
+    // One calibration per axle's tire: the car runs different front and rear tires.
+    for (axle, dir) in AXLE_DIRS.iter().enumerate() {
+        let wheels = if axle == 0 { [Wheel::L1, Wheel::R1] } else { [Wheel::L2, Wheel::R2] };
+        let tire = model.tire_params(wheels[0]);
+        let pressure_bar = model.pressure(wheels[0]) / 1e5;
+        let doe = Doe::vehicle(pressure_bar);
+        let rows = match &a.rig {
+            Some(path) => rig::from_csv(&path.join(format!("{dir}.csv")))
+                .or_else(|_| rig::from_csv(path))?,
+            None => {
+                let settings = RigSettings { seed: a.seed, ..Default::default() };
+                let pb = progress(doe.conditions().len() as u64, &format!("rig, {dir} tire"));
+                let rows = rig::run_doe(tire, &sensor, &doe, &settings, Some(&pb));
+                pb.finish_and_clear();
+                rows
+            }
+        };
+        let doe_json = match &a.rig {
+            Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
+            None => serde_json::to_value(&doe).unwrap_or_default(),
+        };
+        let mut learned = learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, sensor.preset_name())?;
+        for w in wheels {
+            let scale = span_check(tire, &sensor, w.name(), pressure_bar, a.seed);
+            learned.manifest.unit_scales.push((w.name().to_string(), scale));
+        }
+        let alpha: Vec<f64> = rows.iter().map(|r| r.condition.alpha_deg.to_radians()).collect();
+        let fz: Vec<f64> = rows.iter().map(|r| r.condition.fz).collect();
+        let fy: Vec<f64> = rows.iter().map(|r| r.fy).collect();
+        let fit = PacejkaFit::fit(&alpha, &fz, &fy, &FitOptions::default())?;
+        learned.manifest.baseline = Some(fit.model);
+        let axle_dir = out.join(dir);
+        Cascade::save(&axle_dir, &learned.manifest, &learned.defs)?;
+        println!("# {} tire ({})\n", dir, if axle == 0 { &model.config.tires.front_file } else { &model.config.tires.rear_file });
+        println!("{}", learned.report);
+        println!("Span check of the car's tires (scale per gauge ch1 / ch2 / ch3):\n");
+        for (u, s) in &learned.manifest.unit_scales {
+            println!(
+                "- {u}: {:.4} / {:.4} / {:.4}",
+                s[Feature::Ey1f.index()],
+                s[Feature::Ex.index()],
+                s[Feature::Ey2f.index()]
+            );
+        }
+        println!("\nPacejka-fit baseline (seed Eq. 9, as its Table 2):\n\n{}", fit.to_markdown());
+        eprintln!("wrote {}", axle_dir.join(MANIFEST).display());
     }
-    println!("\n## Pacejka-fit baseline (seed Eq. 9, Table 2)\n\n{}", fit.to_markdown());
-    eprintln!("wrote {} and {} blocks", out.join(MANIFEST).display(), learned.defs.len());
     Ok(())
 }

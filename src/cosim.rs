@@ -212,13 +212,13 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
         .collect();
     let mut estimators: Vec<Option<WheelEstimator>> = Wheel::ALL
         .iter()
-        .map(|&w| match (&options.estimator_override, &s.estimator) {
+        .map(|&w| match (&options.estimator_override, s.cascade_for(w)) {
             (Some(f), _) => Some(f(w)),
             (None, Some(c)) => Some(WheelEstimator::new(c.clone(), w)),
             (None, None) => None,
         })
         .collect();
-    let baseline: Option<PacejkaFit> = s.estimator.as_ref().and_then(|c| c.baseline.clone());
+    let baselines: [Option<PacejkaFit>; 4] = Wheel::ALL.map(|w| s.cascade_for(w).and_then(|c| c.baseline));
 
     let mut scores: [WheelScores; 4] = Default::default();
     let mut held: [Option<Estimate>; 4] = [None; 4];
@@ -277,7 +277,7 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
                         for q in Quantity::ALL {
                             scores[k].passage[q as usize].push(q.of_state(&truth), q.of_estimate(&e));
                         }
-                        if let Some(b) = &baseline {
+                        if let Some(b) = &baselines[k] {
                             scores[k].baseline_fy_passage.push(truth.fy, baseline_fy(b, *wheel, &truth));
                         }
                     }
@@ -291,7 +291,7 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
                         scores[k].held[q as usize].push(q.of_state(truth), q.of_estimate(e));
                     }
                 }
-                if let Some(b) = &baseline {
+                if let Some(b) = &baselines[k] {
                     scores[k].baseline_fy.push(truth.fy, baseline_fy(b, *wheel, truth));
                 }
             }

@@ -2,7 +2,7 @@
 //! overrides), loaded and checked into one value the co-simulation runs.
 
 use crate::error::{InputError, Result};
-use crate::estimator::cascade::Cascade;
+use crate::estimator::cascade::{Cascade, MANIFEST};
 use crate::maneuver::ManeuverSpec;
 use crate::sensor::SensorConfig;
 use crate::vehicle::VehicleModel;
@@ -28,6 +28,17 @@ pub fn maneuver_path(name: &str) -> PathBuf {
         p.to_path_buf()
     } else {
         data_root().join("maneuvers").join(format!("{name}.toml"))
+    }
+}
+
+/// Sub-folders of a vehicle's estimator folder: one calibration per axle's
+/// tire (the car runs different front and rear tires).
+pub const AXLE_DIRS: [&str; 2] = ["front", "rear"];
+
+impl Scenario {
+    /// The estimator calibrated for this wheel's tire.
+    pub fn cascade_for(&self, wheel: crate::types::Wheel) -> Option<&Arc<Cascade>> {
+        self.estimator.as_ref().map(|e| &e[if wheel.is_front() { 0 } else { 1 }])
     }
 }
 
@@ -59,8 +70,9 @@ pub struct Scenario {
     pub speed_kmh: f64,
     pub seed: u64,
     pub sensor: SensorConfig,
-    /// The calibrated estimator, when the vehicle has one.
-    pub estimator: Option<Arc<Cascade>>,
+    /// The calibrated estimator of each axle's tire (front, rear), when the
+    /// vehicle has one.
+    pub estimator: Option<[Arc<Cascade>; 2]>,
     pub settings: CosimSettings,
 }
 
@@ -87,8 +99,10 @@ impl Scenario {
         let estimator = match &vehicle.config.estimator {
             Some(e) => {
                 let dir = vehicle.base_dir.join(&e.dir);
-                if dir.join(crate::estimator::cascade::MANIFEST).exists() {
-                    Some(Arc::new(Cascade::load(&dir)?))
+                let front = dir.join(AXLE_DIRS[0]);
+                let rear = dir.join(AXLE_DIRS[1]);
+                if front.join(MANIFEST).exists() && rear.join(MANIFEST).exists() {
+                    Some([Arc::new(Cascade::load(&front)?), Arc::new(Cascade::load(&rear)?)])
                 } else {
                     None
                 }

@@ -89,7 +89,7 @@ pub struct WheelScoresRecord {
     pub estimates: u64,
 }
 
-fn record_of(index: usize, r: &RunResult) -> RunRecord {
+pub fn record_of(index: usize, r: &RunResult) -> RunRecord {
     RunRecord {
         index,
         summary: serde_json::to_value(&r.summary).unwrap_or_default(),

@@ -796,7 +796,15 @@ fn check_unit(key: &str, value: &RawValue, path: &Path, line: usize) -> Result<(
 impl TireParams {
     /// Scales the friction factors LMUX and LMUY (road against test surface).
     pub fn scale_friction(&mut self, factor: f64) {
-        let _ = factor;
-        todo!()
+        self.c.lmux *= factor;
+        self.c.lmuy *= factor;
+    }
+
+    /// Switches rolling resistance off (QSY1..QSY8 = 0), for coast-down checks.
+    pub fn disable_rolling_resistance(&mut self) {
+        let c = &mut self.c;
+        for q in [&mut c.qsy1, &mut c.qsy2, &mut c.qsy3, &mut c.qsy4, &mut c.qsy5, &mut c.qsy6, &mut c.qsy7, &mut c.qsy8] {
+            *q = 0.0;
+        }
     }
 }

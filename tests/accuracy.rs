@@ -1,0 +1,96 @@
+//! Accuracy gates: the default sweep (DLC, LC, SWD × 30, 50, 80 km/h) with
+//! the default sensor preset (`modern`, 20 kHz, noise, drift, gain errors,
+//! tire-to-tire variation on) must meet, for every speed and wheel, the seed's
+//! worst Table 1 cells — α ≤ 0.049, Fz ≤ 0.063, Fx ≤ 0.419, Fy ≤ 0.156 — and
+//! the fuzzy Fy must beat the Pacejka fit in every cell. These are floors.
+
+use itire::cosim::{self, RunOptions};
+use itire::estimator::cascade::WheelEstimator;
+use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
+use itire::sweep::{self, SweepReport, SweepSpec};
+use std::sync::{Arc, OnceLock};
+
+fn spec(preset: Option<&str>) -> SweepSpec {
+    SweepSpec {
+        maneuvers: vec!["dlc".into(), "lc".into(), "swd".into()],
+        speeds_kmh: vec![30.0, 50.0, 80.0],
+        vehicle: default_vehicle_path(),
+        seed: 1,
+        sensor_preset: preset.map(str::to_string),
+        shard: None,
+        trace_every: None,
+    }
+}
+
+fn default_sweep() -> &'static SweepReport {
+    static REPORT: OnceLock<SweepReport> = OnceLock::new();
+    REPORT.get_or_init(|| {
+        let r = sweep::run(&spec(None), 2, false).expect("default sweep").report;
+        eprintln!("{}", sweep::to_markdown(&r));
+        r
+    })
+}
+
+#[test]
+fn default_sweep_meets_the_seed_table1_floors() {
+    let r = default_sweep();
+    assert_eq!(r.runs.len(), 9);
+    let failed: Vec<String> = r
+        .gates
+        .iter()
+        .filter(|g| !g.passed)
+        .map(|g| format!("{} km/h {} {}: {:.4} > {:.4}", g.speed_kmh, g.wheel, g.quantity, g.value, g.limit))
+        .collect();
+    assert!(failed.is_empty(), "gates failed:\n{}", failed.join("\n"));
+}
+
+#[test]
+fn every_run_is_clean() {
+    for run in &default_sweep().runs {
+        assert_eq!(run.summary["cones_hit"], 0, "{} at {} km/h hit cones", run.maneuver, run.speed_kmh);
+        for s in &run.scores {
+            assert!(s.estimates > 10, "{} {} km/h {}: only {} estimates", run.maneuver, run.speed_kmh, s.wheel, s.estimates);
+        }
+    }
+}
+
+#[test]
+fn a_handicapped_estimator_fails_the_gate() {
+    let s = Scenario::load(&default_vehicle_path(), &maneuver_path("dlc"), Some(50.0), 1, None).unwrap();
+    let cascades = s.estimator.clone().expect("calibrated estimator");
+    // The eight features reach the wrong inputs (a reversed permutation).
+    let shuffled = move |w: itire::Wheel| {
+        let c = Arc::clone(&cascades[if w.is_front() { 0 } else { 1 }]);
+        WheelEstimator::new(c, w).with_shuffled_inputs([7, 6, 5, 4, 3, 2, 1, 0])
+    };
+    let result =
+        cosim::run(&s, RunOptions { estimator_override: Some(Box::new(shuffled)), ..Default::default() }).unwrap();
+    let report = sweep::report(1, "modern", vec![sweep::record_of(0, &result)]);
+    assert!(!report.gates_passed, "a shuffled estimator must fail: {}", sweep::to_markdown(&report));
+}
+
+#[test]
+fn sweep_json_is_bit_identical_for_one_and_two_jobs() {
+    let mut small = spec(None);
+    small.maneuvers = vec!["lc".into(), "dlc".into()];
+    small.speeds_kmh = vec![30.0];
+    let a = serde_json::to_string(&sweep::run(&small, 1, false).unwrap().report).unwrap();
+    let b = serde_json::to_string(&sweep::run(&small, 2, false).unwrap().report).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn shards_merge_into_the_whole() {
+    let mut small = spec(None);
+    small.maneuvers = vec!["lc".into()];
+    small.speeds_kmh = vec![30.0, 50.0];
+    let whole = sweep::run(&small, 2, false).unwrap().report;
+    let mut parts = Vec::new();
+    for i in 1..=2 {
+        let mut s = small.clone();
+        s.shard = Some((i, 2));
+        parts.push(sweep::run(&s, 1, false).unwrap().report);
+    }
+    let merged = sweep::merge(&parts).unwrap();
+    assert_eq!(serde_json::to_string(&merged).unwrap(), serde_json::to_string(&whole).unwrap());
+}
