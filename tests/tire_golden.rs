@@ -187,7 +187,11 @@ fn rolling_resistance_and_mz_signs() {
     assert!(out.fy < 0.0 && out.mz > 0.0);
     // No QSY keys: My = 0.
     let mf = MagicFormula::new(
-        parse(&["QSY1", "QSY3", "QSY4", "QSY7", "QSY8"].iter().fold(fsae_original_text(), |t, k| remove_key(&t, k))),
+        parse(
+            &["QSY1", "QSY3", "QSY4", "QSY7", "QSY8"]
+                .iter()
+                .fold(fsae_original_text(), |t, k| remove_key(&t, k)),
+        ),
         MfOptions::default(),
     );
     assert_eq!(mf.eval(&point(1000.0, 0.05, 0.03, 0.0), false).my, 0.0);

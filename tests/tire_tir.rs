@@ -203,7 +203,9 @@ fn non_si_units_are_rejected() {
     let e = parse_err(&fsae_original_text().replace("'radians'", "'degrees'"));
     assert_eq!(e.field.as_deref(), Some("ANGLE"));
     // Chrono writes 'radian'.
-    assert!(TireParams::parse(&fsae_original_text().replace("'radians'", "'radian'"), Path::new("x")).is_ok());
+    assert!(
+        TireParams::parse(&fsae_original_text().replace("'radians'", "'radian'"), Path::new("x")).is_ok()
+    );
 }
 
 #[test]

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 /// checkout (CI), else `/work/shared` (engineer worktrees).
 pub fn shared_tir(name: &str) -> PathBuf {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let candidates = [manifest.join("../shared/data/tir").join(name), PathBuf::from("/work/shared/data/tir").join(name)];
+    let candidates =
+        [manifest.join("../shared/data/tir").join(name), PathBuf::from("/work/shared/data/tir").join(name)];
     for c in &candidates {
         if c.is_file() {
             return c.clone();
