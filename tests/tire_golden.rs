@@ -196,3 +196,21 @@ fn rolling_resistance_and_mz_signs() {
     );
     assert_eq!(mf.eval(&point(1000.0, 0.05, 0.03, 0.0), false).my, 0.0);
 }
+
+/// Mz in pure cornering at FNOMIN has a closed form for FSAE_Defaults: no
+/// residual torque at γ = 0 (QDZ6 = 0), no shifts, Bt = QBZ1/LMUY, Ct = QCZ1.
+#[test]
+fn aligning_moment_closed_form() {
+    let mf = fsae_original();
+    for alpha in [0.001f64, 0.02, 0.08, -0.15] {
+        let out = mf.eval(&point(1000.0, 0.0, alpha, 0.0), false);
+        let kya = -45000.0 * (2.0 * 0.5f64.atan()).sin();
+        let by = kya / (1.3 * 3000.0 + 1e-6);
+        let fy0 = 3000.0 * (1.3 * (by * alpha).atan()).sin();
+        let dt = 0.12 * 1000.0 * (0.26 / 1000.0);
+        let cos_ap = 16.0 / (16.0 * (1.0 + alpha.tan().powi(2)).sqrt() + 1e-6);
+        let t = dt * (1.1 * (10.0 * alpha).atan()).cos() * cos_ap;
+        let mz = -t * fy0;
+        assert!((out.mz - mz).abs() < 1e-9 * mz.abs().max(1.0), "α {alpha}: {} vs {mz}", out.mz);
+    }
+}

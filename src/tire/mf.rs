@@ -207,7 +207,7 @@ impl MagicFormula {
     fn pressure(&self, p_in: f64) -> (f64, bool) {
         let p = if p_in > 0.0 { p_in } else { self.params.inflpres };
         if self.options.limit_checks {
-            let c = p.clamp(self.params.c.presmin, self.params.c.presmax.max(self.params.c.presmin));
+            let c = limit(p, self.params.c.presmin, self.params.c.presmax);
             (c, c != p)
         } else {
             (p, false)
@@ -353,17 +353,17 @@ impl MagicFormula {
         let mut fz_mz = fz_u; // Mz uses FZMIN as lower limit (MFeval Fz_lowLimit)
         let mut red = 1.0;
         if lc {
-            let a = alpha.clamp(c.alpmin, c.alpmax);
+            let a = limit(alpha, c.alpmin, c.alpmax);
             if a != alpha {
                 clamped |= Clamped::ALPHA;
                 alpha = a;
             }
-            let g = gamma.clamp(c.cammin, c.cammax);
+            let g = limit(gamma, c.cammin, c.cammax);
             if g != gamma {
                 clamped |= Clamped::GAMMA;
                 gamma = g;
             }
-            let k = kappa.clamp(c.kpumin, c.kpumax);
+            let k = limit(kappa, c.kpumin, c.kpumax);
             if k != kappa {
                 clamped |= Clamped::KAPPA;
                 kappa = k;
@@ -620,15 +620,18 @@ impl MagicFormula {
         if vcx < 0.0 {
             my = -my;
         }
-        // MFeval's low-speed shaping around the locked wheel (κ ≈ −1).
-        let high = prm.vxlow / vcx.abs() - 1.0;
-        let low = -1.0 - prm.vxlow - high;
-        if kappa_u >= low && kappa_u <= high {
-            let y = FRAC_PI_2 * (kappa_u + 1.0) / (high + 1.0);
-            my *= y.sin();
-        }
-        if kappa_u < low {
-            my = -my;
+        // MFeval's low-speed shaping around the locked wheel (κ ≈ −1): My
+        // fades to 0 at κ = −1 and changes sign when the wheel spins backwards.
+        if prm.vxlow > 0.0 {
+            let high = prm.vxlow / vcx.abs() - 1.0;
+            let low = -1.0 - prm.vxlow - high;
+            if kappa_u >= low && kappa_u <= high {
+                let y = FRAC_PI_2 * (kappa_u + 1.0) / (high + 1.0);
+                my *= y.sin();
+            }
+            if kappa_u < low {
+                my = -my;
+            }
         }
         my
     }
@@ -669,7 +672,7 @@ impl MagicFormula {
         let mut gamma = gamma;
         if self.options.limit_checks {
             fz = fz.min(prm.fzmax);
-            gamma = gamma.clamp(c.cammin, c.cammax);
+            gamma = limit(gamma, c.cammin, c.cammax);
         }
         let (p, _) = self.pressure(pressure);
         let fz0p = self.fz0_prime();
@@ -805,6 +808,13 @@ impl MagicFormula {
         let k = prm.vertical_stiffness * prm.unloaded_radius / prm.fnomin;
         (k * k - 4.0 * prm.c.q_fz2).max(0.0).sqrt()
     }
+}
+
+/// Clamp that never panics (f64::clamp does on min > max or NaN bounds, and
+/// the parameters are public).
+#[inline]
+fn limit(x: f64, lo: f64, hi: f64) -> f64 {
+    x.max(lo).min(hi)
 }
 
 /// cos α from tan α for |α| < π/2.

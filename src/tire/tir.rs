@@ -86,7 +86,6 @@ macro_rules! mf_coeffs {
         /// fields. Missing coefficients default to 0, missing scaling factors to
         /// 1, as MFeval's `readTIR` does (PKY4 = 2, PKY2 = 1, Q_RE0 = 1).
         #[derive(Debug, Clone, Copy, PartialEq)]
-        #[allow(missing_docs)]
         pub struct MfCoeffs {
             $(pub $field: f64,)*
         }
