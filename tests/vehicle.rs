@@ -62,17 +62,35 @@ fn steady_state_matches_the_linear_bicycle_model_and_the_load_transfer_balance()
         let s = car.state();
         // Axle cornering stiffnesses at the loads the car actually runs at.
         let states = car.tire_states();
+        // Each tire's slip stiffness at its load and at the longitudinal slip
+        // it runs (the rear tires drive against the drag): ∂Fy/∂α at α = 0.
         let kya = |w: Wheel| {
             let st = &states[w.index()];
-            let input = SlipInput { fz: st.fz, vx: v, pressure: st.pressure, ..Default::default() };
-            car.tire(w).eval(&input, false).kya.abs()
+            let at = |alpha: f64| {
+                let input = SlipInput { fz: st.fz, kappa: st.kappa, alpha, vx: v, pressure: st.pressure, ..Default::default() };
+                car.tire(w).eval(&input, false).fy
+            };
+            ((at(1e-5) - at(-1e-5)) / 2e-5).abs()
+        };
+        // Pneumatic trail + residual torque as a moment arm: t = −Mz/Fy at small α.
+        let trail = |w: Wheel| {
+            let st = &states[w.index()];
+            let input = SlipInput { fz: st.fz, kappa: st.kappa, alpha: 1e-3, vx: v, pressure: st.pressure, ..Default::default() };
+            let o = car.tire(w).eval(&input, false);
+            -o.mz / o.fy
         };
         let cf = kya(Wheel::L1) + kya(Wheel::R1);
         let cr = kya(Wheel::L2) + kya(Wheel::R2);
+        let tf = 0.5 * (trail(Wheel::L1) + trail(Wheel::R1));
+        let tr = 0.5 * (trail(Wheel::L2) + trail(Wheel::R2));
         let a = c.cg_to_front_axle_m;
         let b = c.wheelbase_m - a;
         let l = c.wheelbase_m;
-        let k = c.mass_kg / l * (b / cf - a / cr);
+        // The linear bicycle model with the tires' aligning moments (Pacejka,
+        // Tire and Vehicle Dynamics §1.3): the trails shorten the front lever
+        // and lengthen the rear one.
+        let l_eff = (a - tf) + (b + tr);
+        let k = c.mass_kg / l_eff * ((b + tr) / cf - (a - tf) / cr);
         let r_lin = v * delta / (l + k * v * v);
         let err = (s.yaw_rate - r_lin) / r_lin;
         assert!(err.abs() < 0.02, "{speed_kmh} km/h: r = {} vs {r_lin} ({:.2} %)", s.yaw_rate, 100.0 * err);

@@ -12,7 +12,7 @@
 pub mod config;
 
 use crate::error::{Error, InputError, Result};
-use crate::tire::{ClampCounts, MagicFormula, MfOptions, SlipInput, SlipLag, TireParams};
+use crate::tire::{ClampCounts, MagicFormula, MfOptions, Side, SlipInput, SlipLag, TireParams};
 use crate::types::{TireState, Wheel};
 pub use config::VehicleConfig;
 use rapier3d_f64::prelude::*;
@@ -195,7 +195,7 @@ impl Vehicle {
                 spin_inertia: inertia,
                 pressure: model.pressure(wheel),
                 gamma,
-                mirrored: !wheel.is_left(),
+                mirrored: model.tire_params(wheel).needs_mirror(if wheel.is_left() { Side::Left } else { Side::Right }),
                 omega: 0.0,
                 spin_angle: 0.0,
                 lag: SlipLag::default(),
@@ -528,10 +528,13 @@ impl Vehicle {
                 // everywhere (beyond the peak too); the fixed point is exact.
                 let kx = c.kxk_prev.abs() / sigma_k; // dFx/du
                 let ax = dt * vcx.abs() / sigma_k;
-                let rolling = c.state.my;
+                // ISO-W My < 0 resists forward rolling; faded out near
+                // standstill, where its sign would flip with speed noise.
+                let fade = (vcx.abs() / tire.params.vxlow.max(0.1)).min(1.0);
+                let rolling = c.state.my * fade;
                 let t_brake = brake[k];
                 let solve = |brake_sign: f64| {
-                    let t_net = drive[k] - brake_sign * t_brake - rolling;
+                    let t_net = drive[k] - brake_sign * t_brake + rolling;
                     // [1+ax, -dt·re] [u1]   [u0 - dt·vcx]
                     // [dt·R·kx, I   ] [Ω1] = [I·Ω0 + dt·(t_net - R·Fx0 + R·kx·u0)]
                     let m11 = 1.0 + ax;
@@ -566,7 +569,9 @@ impl Vehicle {
                 kappa,
                 alpha,
                 gamma: c.gamma,
-                vx: vcx,
+                // Our lagged slips already carry the direction of sliding
+                // (κ' ∝ −Vsx, α' ∝ Vcy over |Vcx|), so the MF gets |Vcx|.
+                vx: vcx.abs(),
                 pressure: c.pressure,
                 omega: c.omega,
             };
