@@ -63,7 +63,10 @@ fn peaks_recovered_at_20khz_and_biased_at_1khz() {
     for v in [10.0, 30.0, 50.0] {
         for (name, cfg) in [("20 kHz", &modern), ("1 kHz", &seed)] {
             for (f, truth, b, sd) in bias(cfg, v) {
-                println!("{v:>4} km/h {name:>6} {:>8}: true {truth:7.1}  bias {b:+7.1} ± {sd:5.1} µε", f.name());
+                println!(
+                    "{v:>4} km/h {name:>6} {:>8}: true {truth:7.1}  bias {b:+7.1} ± {sd:5.1} µε",
+                    f.name()
+                );
                 if name == "20 kHz" {
                     // Within the noise: |bias| below 2σ of a 3 µε sample, scatter ~σ.
                     assert!(b.abs() < 6.0, "{f:?} at {v} km/h, 20 kHz: bias {b:.1}");

@@ -23,7 +23,8 @@ fn show(label: &str, xs: &[f64], ys: &[f64]) {
 fn ch1_peaks_linear_in_fz_and_slip_independent_ch3_slip_dependent() {
     let fzs = [250.0, 500.0, 750.0, 1000.0];
     for alpha in [0.0, 6.0] {
-        let m: Vec<[f64; 8]> = fzs.iter().map(|&fz| f(Op { fz, alpha_deg: alpha, ..Default::default() })).collect();
+        let m: Vec<[f64; 8]> =
+            fzs.iter().map(|&fz| f(Op { fz, alpha_deg: alpha, ..Default::default() })).collect();
         for feat in [Ey1f, Ey1r] {
             let y: Vec<f64> = m.iter().map(|v| v[feat.index()]).collect();
             let (_, slope, r2) = linfit(&fzs, &y);
@@ -76,7 +77,8 @@ fn offsets_with_slip_osx_rises_and_levels_off_osy2_falls() {
 #[test]
 fn osy2_and_ch3_peaks_fall_with_speed() {
     let vs = [10.0, 20.0, 30.0, 40.0, 50.0];
-    let m: Vec<[f64; 8]> = vs.iter().map(|&v| f(Op { v_kmh: v, alpha_deg: 4.0, ..Default::default() })).collect();
+    let m: Vec<[f64; 8]> =
+        vs.iter().map(|&v| f(Op { v_kmh: v, alpha_deg: 4.0, ..Default::default() })).collect();
     for feat in [OSy2, Ey2f, Ey2r] {
         let y: Vec<f64> = m.iter().map(|v| v[feat.index()]).collect();
         show(&format!("{} vs V (α 4°)", feat.name()), &vs, &y);

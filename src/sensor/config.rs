@@ -368,7 +368,9 @@ impl SensorConfig {
         let (fs, fsyn, order) = match self.preset.as_str() {
             "modern" => (20_000.0, None, 2),
             "seed-daq" => (1_000.0, Some(20_000.0), 4),
-            p => return Err(err("preset", format!("unknown preset `{p}` (expected `modern` or `seed-daq`)"))),
+            p => {
+                return Err(err("preset", format!("unknown preset `{p}` (expected `modern` or `seed-daq`)")));
+            }
         };
         let sample_rate = self.daq.sample_rate_hz.unwrap_or(fs);
         check_pos(sample_rate, "daq.sample_rate_hz")?;
@@ -391,10 +393,16 @@ impl SensorConfig {
             return Err(err("daq.antialias_hz", "must be below half the synthesis rate"));
         }
         let antialias_order = self.daq.antialias_order.unwrap_or(order);
-        if !(2..=8).contains(&antialias_order) || antialias_order % 2 != 0 {
+        if !(2..=8).contains(&antialias_order) || !antialias_order.is_multiple_of(2) {
             return Err(err("daq.antialias_order", "must be 2, 4, 6 or 8"));
         }
-        Ok(DaqRates { sample_rate, synth_rate, decimation: decimation as usize, antialias_hz, antialias_order })
+        Ok(DaqRates {
+            sample_rate,
+            synth_rate,
+            decimation: decimation as usize,
+            antialias_hz,
+            antialias_order,
+        })
     }
 
     /// Checks every field; the error names the first bad one.

@@ -424,7 +424,8 @@ impl Daq {
                 let dur = self.duration(kind);
                 let fs = self.rates.sample_rate;
                 if self.log.len() < FAULT_LOG_CAP {
-                    let k = [FaultKind::Dropout, FaultKind::Spike, FaultKind::Saturation, FaultKind::Stuck][kind];
+                    let k =
+                        [FaultKind::Dropout, FaultKind::Spike, FaultKind::Saturation, FaultKind::Stuck][kind];
                     self.log.push(FaultEvent {
                         channel: c,
                         kind: k,
@@ -441,7 +442,8 @@ impl Daq {
                         spike = if ch.fault.rng.chance(0.5) { a } else { -a };
                     }
                     2 => {
-                        ch.fault.sat_code = if ch.fault.rng.chance(0.5) { self.max_code } else { self.min_code };
+                        ch.fault.sat_code =
+                            if ch.fault.rng.chance(0.5) { self.max_code } else { self.min_code };
                     }
                     3 => ch.fault.held = Some(ch.last_code),
                     _ => {}

@@ -226,7 +226,6 @@ impl Extractor {
         }
     }
 
-
     #[inline]
     #[allow(clippy::too_many_arguments)]
     fn push_station(
@@ -338,7 +337,7 @@ impl Extractor {
                 if th.abs() < half {
                     st.n_patch += 1;
                 }
-                let store = st.stride_ctr % st.stride == 0;
+                let store = st.stride_ctr.is_multiple_of(st.stride);
                 st.stride_ctr += 1;
                 if store && st.win_t.len() == self.cfg.buffer_capacity {
                     // Crawling: keep every other sample, store half as often.
@@ -522,13 +521,7 @@ impl Extractor {
                 .map(|(_, &t)| t)
                 .unwrap_or(st.prev_t)
         };
-        out.push(Features {
-            t: t - self.group_delay,
-            wheel: self.wheel,
-            station: st.index,
-            values,
-            quality,
-        });
+        out.push(Features { t: t - self.group_delay, wheel: self.wheel, station: st.index, values, quality });
     }
 }
 

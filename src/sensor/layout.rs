@@ -146,9 +146,13 @@ impl LayoutConfig {
             if !(g.sign.is_finite() && g.sign != 0.0) {
                 return Err((f("sign"), "must be finite and non-zero".into()));
             }
-            for (v, n) in
-                [(g.os0, "os0"), (g.os_kp, "os_kp"), (g.os_kf, "os_kf"), (g.os_kv, "os_kv"), (g.os_kt, "os_kt")]
-            {
+            for (v, n) in [
+                (g.os0, "os0"),
+                (g.os_kp, "os_kp"),
+                (g.os_kf, "os_kf"),
+                (g.os_kv, "os_kv"),
+                (g.os_kt, "os_kt"),
+            ] {
                 if !v.is_finite() {
                     return Err((f(n), "must be finite".into()));
                 }

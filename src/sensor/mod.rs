@@ -87,7 +87,8 @@ impl TireGeometry {
         let d = Self::default();
         let pos = |v: f64, fallback: f64| if v.is_finite() && v > 0.0 { v } else { fallback };
         let r0 = pos(p.unloaded_radius, d.r0);
-        let (q_ra1, q_ra2) = if p.q_ra1 == 0.0 && p.q_ra2 == 0.0 { (d.q_ra1, d.q_ra2) } else { (p.q_ra1, p.q_ra2) };
+        let (q_ra1, q_ra2) =
+            if p.q_ra1 == 0.0 && p.q_ra2 == 0.0 { (d.q_ra1, d.q_ra2) } else { (p.q_ra1, p.q_ra2) };
         Self {
             r0,
             r_liner: r0 - 0.014,
@@ -340,9 +341,15 @@ impl IntelligentTire {
     /// step, runs the feature extractor and appends every passage that closed
     /// to `out`. The first call tares the DAQ (wheel unloaded, at rest, at
     /// `prev.pressure` and `temperature_c`).
-    pub fn advance(&mut self, prev: &TireState, next: &TireState, temperature_c: f64, out: &mut Vec<Features>) {
+    pub fn advance(
+        &mut self,
+        prev: &TireState,
+        next: &TireState,
+        temperature_c: f64,
+        out: &mut Vec<Features>,
+    ) {
         let span = next.t - prev.t;
-        if !(span > 0.0) || !span.is_finite() {
+        if span.is_nan() || span <= 0.0 || !span.is_finite() {
             return;
         }
         let op0 = OperatingPoint::from_state(prev, temperature_c, self.mirrored);
@@ -425,9 +432,9 @@ impl IntelligentTire {
                 let jlo = lo.ceil().max(0.0);
                 let jhi = hi.floor().min(n as f64 - 1.0);
                 if jlo <= jhi {
-                    for j in jlo as usize..=jhi as usize {
+                    for (j, v) in e.iter_mut().enumerate().take(jhi as usize + 1).skip(jlo as usize) {
                         let w = w_first + j as f64 * dw;
-                        e[j] = self.model.eval(i, &a.lerp(&b, w), r0 * (x0 + dx * j as f64));
+                        *v = self.model.eval(i, &a.lerp(&b, w), r0 * (x0 + dx * j as f64));
                     }
                 }
                 let outs = &mut self.block[i * CHUNK..(i + 1) * CHUNK];

@@ -292,15 +292,7 @@ impl StrainModel {
         // Edge weights stay positive even for |Fx| > Fz/k.
         let wf = (1.0 + k * fx_rel).max(0.0);
         let wr = (1.0 - k * fx_rel).max(0.0);
-        GaugeParams {
-            os,
-            amp: gm.sign * rho_i * 1e3,
-            a,
-            wf,
-            wr,
-            us: transition(force, mu, op.fz),
-            shear,
-        }
+        GaugeParams { os, amp: gm.sign * rho_i * 1e3, a, wf, wr, us: transition(force, mu, op.fz), shear }
     }
 
     /// |s| beyond which every kernel of gauge `i` is below `KERNEL_TOL` for

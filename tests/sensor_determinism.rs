@@ -1,0 +1,109 @@
+//! Determinism, unit-to-unit variation, config handling and the throughput figure.
+
+#[path = "sensor_common.rs"]
+mod common;
+use common::*;
+use itire::sensor::{IntelligentTire, SensorConfig, TireGeometry};
+
+#[test]
+fn same_seed_bit_identical_and_units_differ() {
+    let cfg = SensorConfig::default();
+    let op = Op { alpha_deg: 5.0, kappa: 0.02, ..Default::default() };
+    let a = run(&cfg, "L1", &op, 2.0, 42);
+    let b = run(&cfg, "L1", &op, 2.0, 42);
+    assert!(a.len() > 10);
+    assert!(same_bits(&a, &b), "same seed, different features");
+    let c = run(&cfg, "L1", &op, 2.0, 43);
+    assert!(!same_bits(&a, &c), "a different noise seed changed nothing");
+
+    let units = ["rig", "L1", "R1", "L2", "R2"];
+    let tires: Vec<IntelligentTire> =
+        units.iter().map(|u| IntelligentTire::new(&cfg, TireGeometry::default(), u, false, 1)).collect();
+    for i in 0..units.len() {
+        for j in i + 1..units.len() {
+            let (mi, mj) = (tires[i].model(), tires[j].model());
+            assert_ne!(mi.constants, mj.constants, "{} and {} share strain constants", units[i], units[j]);
+            assert_ne!(mi.gauges, mj.gauges, "{} and {} share gauge positions", units[i], units[j]);
+            assert_ne!(tires[i].channel_constants(0), tires[j].channel_constants(0));
+        }
+    }
+    // The spreads are as documented.
+    for t in &tires {
+        let c = &t.model().constants;
+        assert!((c.b_e / 160.0 - 1.0).abs() <= 0.03 && (c.edge_width / 0.015 - 1.0).abs() <= 0.10);
+        for g in 0..3 {
+            let (gain, bias, thermal, _) = t.channel_constants(g);
+            assert!((gain - 1.0).abs() <= 0.02 && bias.abs() <= 50.0 && (thermal / 8.0 - 1.0).abs() <= 0.25);
+        }
+        println!(
+            "b_e {:.1} λ_b {:.4} k_f {:.3} ch1 y {:+.4} gain {:.4}",
+            c.b_e,
+            c.edge_width,
+            c.k_f,
+            t.model().gauges[0].y,
+            t.channel_constants(0).0
+        );
+    }
+    // Rig and car tires give different features for the same operating point.
+    let rig = run(&cfg, "rig", &op, 2.0, 42);
+    assert!(!same_bits(&a, &rig));
+}
+
+#[test]
+fn tare_leaves_only_small_residuals() {
+    // At rest, unloaded, at the tare temperature, the tared reading is ~0;
+    // 10 K warmer it moves by the thermal apparent strain.
+    let cfg = SensorConfig::default();
+    let mut tire = IntelligentTire::new(&cfg, TireGeometry::default(), "L1", false, 9);
+    tire.set_signal_tap(true);
+    let rest = |t: f64| itire::TireState { t, pressure: 1.2e5, ..Default::default() };
+    let mut out = Vec::new();
+    tire.advance(&rest(0.0), &rest(0.5), 25.0, &mut out);
+    let sig = tire.take_signals();
+    assert_eq!(sig.len(), 10_000);
+    let mean0: Vec<f64> =
+        (0..3).map(|g| sig.iter().map(|s| s.1[g]).sum::<f64>() / sig.len() as f64).collect();
+    tire.advance(&rest(0.5), &rest(1.0), 35.0, &mut out);
+    let sig = tire.take_signals();
+    for (g, &m0) in mean0.iter().enumerate() {
+        let m1 = sig.iter().map(|s| s.1[g]).sum::<f64>() / sig.len() as f64;
+        let (_, _, thermal, _) = tire.channel_constants(g);
+        println!("gauge {g}: tared rest {m0:+.2} µε, +10 K {m1:+.1} µε (c_T {thermal:.2} µε/K)");
+        assert!(m0.abs() < 1.5, "residual after tare {m0}");
+        assert!((m1 - 10.0 * thermal).abs() < 2.0);
+    }
+    assert!(out.is_empty());
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let e = SensorConfig::from_toml_str("[daq]\nnoise_ue = -1.0\n").unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("sensor.daq.noise_ue"));
+    let e = SensorConfig::from_toml_str("[daq]\nnoise = 1.0\n").unwrap_err();
+    assert!(e.message.contains("noise"), "{e}");
+    let e = SensorConfig::from_toml_str("preset = \"fast\"\n").unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("sensor.preset"));
+    let e =
+        SensorConfig::from_toml_str("preset = \"seed-daq\"\n[daq]\nsynth_rate_hz = 1500.0\n").unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("sensor.daq.synth_rate_hz"));
+    let e = SensorConfig::from_toml_str("[[layout.gauges]]\norientation = \"axial\"\nrole = \"x\"\n")
+        .unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("sensor.layout.gauges[0].role"));
+    assert!(SensorConfig::preset("nope").is_err());
+    let ok = SensorConfig::from_toml_str("preset = \"seed-daq\"\n[faults]\nspike_rate = 1.0\n").unwrap();
+    assert_eq!(ok.rates().unwrap().decimation, 20);
+    let r =
+        IntelligentTire::try_new(&ok, TireGeometry { r_liner: 0.3, ..Default::default() }, "rig", false, 1);
+    assert_eq!(r.unwrap_err().field.as_deref(), Some("r_liner"));
+}
+
+#[test]
+fn throughput() {
+    let (sps, pps) = itire::sensor::bench_throughput(30.0);
+    println!(
+        "sensor throughput: {:.1} M gauge-samples/s per core, {pps:.0} passages/s ({:.0}× real time for a 4-tire car)",
+        sps / 1e6,
+        sps / (4.0 * 3.0 * 20_000.0)
+    );
+    assert!(sps > 2e6);
+}
