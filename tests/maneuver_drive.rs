@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use itire::maneuver::{CarObservation, DriverCommand, ManeuverRun, ManeuverSpec, Verdict, VehicleInfo};
+use itire::maneuver::{CarObservation, DriverCommand, ManeuverRun, ManeuverSpec, VehicleInfo, Verdict};
 
 const G: f64 = 9.80665;
 
@@ -102,7 +102,8 @@ impl Bicycle {
     fn step(&mut self, cmd: &DriverCommand, dt: f64) {
         self.sw += (cmd.steer_sw - self.sw) * (1.0 - (-dt / self.steer_lag).exp());
         let d = self.sw / self.ratio;
-        let add = |s: &[f64; 6], k: &[f64; 6], h: f64| -> [f64; 6] { std::array::from_fn(|i| s[i] + h * k[i]) };
+        let add =
+            |s: &[f64; 6], k: &[f64; 6], h: f64| -> [f64; 6] { std::array::from_fn(|i| s[i] + h * k[i]) };
         let (k1, ax, ay) = self.deriv(&self.s, d, cmd);
         let (k2, _, _) = self.deriv(&add(&self.s, &k1, dt / 2.0), d, cmd);
         let (k3, _, _) = self.deriv(&add(&self.s, &k2, dt / 2.0), d, cmd);

@@ -101,7 +101,11 @@ impl PathDriver {
         // line without feed-forward, as Chrono's): the feedback then sees only
         // what the feed-forward will not take care of.
         let th = kappa * ld;
-        let (sx, sy) = if th.abs() < 1e-6 { (ld, 0.5 * kappa * ld * ld) } else { (th.sin() / kappa, (1.0 - th.cos()) / kappa) };
+        let (sx, sy) = if th.abs() < 1e-6 {
+            (ld, 0.5 * kappa * ld * ld)
+        } else {
+            (th.sin() / kappa, (1.0 - th.cos()) / kappa)
+        };
         let (c, s) = (obs.yaw.cos(), obs.yaw.sin());
         let (_, e) = path.closest(obs.x + sx * c - sy * s, obs.y + sx * s + sy * c);
         let (_, e_cg) = path.closest(obs.x, obs.y);
@@ -125,8 +129,11 @@ impl PathDriver {
         if target.abs() < self.max_sw {
             self.integral += e * dt;
         }
-        let lagged =
-            if p.actuator_lag > 0.0 { lag0 + (target - lag0) * (1.0 - (-dt / p.actuator_lag).exp()) } else { target };
+        let lagged = if p.actuator_lag > 0.0 {
+            lag0 + (target - lag0) * (1.0 - (-dt / p.actuator_lag).exp())
+        } else {
+            target
+        };
         self.lagged = lagged;
         let step = p.max_steer_rate * dt;
         let out = out0 + (lagged - out0).clamp(-step, step);

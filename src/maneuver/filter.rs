@@ -47,7 +47,10 @@ impl Butterworth {
                 let q = 1.0 / (2.0 * ((2 * i - 1) as f64 * std::f64::consts::PI / (2 * n) as f64).sin());
                 let norm = 1.0 / (1.0 + k / q + k * k);
                 let b0 = k * k * norm;
-                Biquad { b: [b0, 2.0 * b0, b0], a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm] }
+                Biquad {
+                    b: [b0, 2.0 * b0, b0],
+                    a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm],
+                }
             })
             .collect();
         Butterworth { sections }

@@ -83,7 +83,9 @@ impl VehicleInfo {
         ];
         for (name, v, lo, hi) in checks {
             if !(v.is_finite() && v >= lo && v <= hi) {
-                return Err(InputError::new("<vehicle>", format!("{v} is out of range [{lo}, {hi}]")).field(name));
+                return Err(
+                    InputError::new("<vehicle>", format!("{v} is out of range [{lo}, {hi}]")).field(name)
+                );
             }
         }
         Ok(())
@@ -140,6 +142,8 @@ pub struct ManeuverRun {
     t0: Option<f64>,
     t_last: f64,
     finished: bool,
+    /// Stopped on a non-finite observation: never a pass.
+    aborted: bool,
     notes: Vec<String>,
     last_cmd: DriverCommand,
     inner: Inner,
@@ -153,8 +157,11 @@ impl ManeuverRun {
         swd_amplitude_sw: Option<f64>,
     ) -> Result<ManeuverRun, InputError> {
         if !(speed_kmh.is_finite() && (1.0..=250.0).contains(&speed_kmh)) {
-            return Err(InputError::new(&spec.path, format!("speed {speed_kmh} km/h is out of range [1, 250]"))
-                .field("speed_kmh"));
+            return Err(InputError::new(
+                &spec.path,
+                format!("speed {speed_kmh} km/h is out of range [1, 250]"),
+            )
+            .field("speed_kmh"));
         }
         vehicle.validate()?;
         let speed = speed_kmh / 3.6;
@@ -241,7 +248,9 @@ impl ManeuverRun {
                     max_steer: 0.0,
                 }))
             }
-            _ => return Err(InputError::new(&spec.path, "maneuver file is incomplete").field("maneuver.kind")),
+            _ => {
+                return Err(InputError::new(&spec.path, "maneuver file is incomplete").field("maneuver.kind"));
+            }
         };
         Ok(ManeuverRun {
             name: spec.name().to_string(),
@@ -251,6 +260,7 @@ impl ManeuverRun {
             t0: None,
             t_last: 0.0,
             finished: false,
+            aborted: false,
             notes,
             last_cmd: DriverCommand::default(),
             inner,
@@ -273,13 +283,16 @@ impl ManeuverRun {
         if self.finished {
             return DriverCommand { steer_sw: self.last_cmd.steer_sw, throttle: 0.0, brake: 0.0 };
         }
-        let finite = [obs.t, obs.x, obs.y, obs.yaw, obs.vx, obs.vy, obs.yaw_rate, obs.ax, obs.ay, obs.steer_sw]
-            .iter()
-            .chain(obs.contact_points.iter().flatten())
-            .all(|v| v.is_finite());
-        if !finite || !(dt > 0.0) {
+        let finite =
+            [obs.t, obs.x, obs.y, obs.yaw, obs.vx, obs.vy, obs.yaw_rate, obs.ax, obs.ay, obs.steer_sw]
+                .iter()
+                .chain(obs.contact_points.iter().flatten())
+                .all(|v| v.is_finite());
+        if !finite || dt.is_nan() || dt <= 0.0 {
             self.finished = true;
-            self.notes.push(format!("run stopped at t = {:.3} s: non-finite observation or step", self.t_last));
+            self.aborted = true;
+            self.notes
+                .push(format!("run stopped at t = {:.3} s: non-finite observation or step", self.t_last));
             return DriverCommand { steer_sw: self.last_cmd.steer_sw, throttle: 0.0, brake: 0.0 };
         }
         let t0 = *self.t0.get_or_insert(obs.t);
@@ -301,7 +314,8 @@ impl ManeuverRun {
                 r.max_steer = r.max_steer.max(obs.steer_sw.abs());
                 let steer_sw = r.driver.steer(obs, &r.course.path, dt);
                 let coast = r.mode == SpeedMode::Coast && obs.x >= first.x_start;
-                let (throttle, brake) = if coast { (0.0, 0.0) } else { r.speed_ctl.command(self.speed, obs.vx, dt) };
+                let (throttle, brake) =
+                    if coast { (0.0, 0.0) } else { r.speed_ctl.command(self.speed, obs.vx, dt) };
                 if obs.x >= r.course.x_end {
                     self.finished = true;
                 } else if t > r.time_limit {
@@ -377,6 +391,12 @@ impl ManeuverRun {
     }
 
     pub fn verdict(&self) -> Verdict {
+        let mut v = self.verdict_inner();
+        v.passed &= !self.aborted;
+        v
+    }
+
+    fn verdict_inner(&self) -> Verdict {
         match &self.inner {
             Inner::Course(r) => verdict::course_verdict(
                 &self.name,

@@ -372,8 +372,8 @@ pub struct ManeuverSpec {
 
 impl ManeuverSpec {
     pub fn load(path: &Path) -> Result<ManeuverSpec, InputError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
         Self::parse(path, &text)
     }
 
@@ -413,7 +413,13 @@ impl ManeuverSpec {
     }
 
     /// An error naming this file, the field and (when found) its line.
-    pub(crate) fn err(&self, text: Option<&str>, table: &str, field: &str, msg: impl Into<String>) -> InputError {
+    pub(crate) fn err(
+        &self,
+        text: Option<&str>,
+        table: &str,
+        field: &str,
+        msg: impl Into<String>,
+    ) -> InputError {
         let mut e = InputError::new(&self.path, msg).field(format!("{table}.{field}"));
         if let Some(line) = text.and_then(|t| find_line(t, table, field)) {
             e = e.at_line(line);

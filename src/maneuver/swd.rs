@@ -252,7 +252,7 @@ pub fn evaluate_swd(rec: &SwdRecord, setup: &SwdSetup) -> SwdVerdict {
 fn evaluate_into(rec: &SwdRecord, setup: &SwdSetup, applies: bool, v: &mut SwdVerdict) -> Result<(), String> {
     let n = rec.t.len();
     let same = [&rec.steer, &rec.yaw_rate, &rec.ay].iter().all(|x| x.len() == n);
-    if n < 100 || !same || !(rec.dt > 0.0) {
+    if n < 100 || !same || rec.dt.is_nan() || rec.dt <= 0.0 {
         return Err(format!("record too short or inconsistent ({n} samples)"));
     }
     if rec.steer.iter().chain(&rec.yaw_rate).chain(&rec.ay).any(|x| !x.is_finite()) {
@@ -307,7 +307,8 @@ fn evaluate_into(rec: &SwdRecord, setup: &SwdSetup, applies: bool, v: &mut SwdVe
     let mut prev = (bos, interp(t, &ay, bos).unwrap_or(ay[i_bos]));
     let mut done = None;
     for i in i_bos..n {
-        let (ti, ai) = if t[i] >= t_eval { (t_eval, interp(t, &ay, t_eval).unwrap_or(ay[i])) } else { (t[i], ay[i]) };
+        let (ti, ai) =
+            if t[i] >= t_eval { (t_eval, interp(t, &ay, t_eval).unwrap_or(ay[i])) } else { (t[i], ay[i]) };
         let h = ti - prev.0;
         let v_new = vel + 0.5 * (prev.1 + ai) * h;
         disp += 0.5 * (vel + v_new) * h;
@@ -459,7 +460,7 @@ impl SisRun {
             return None;
         }
         let dt = (self.t[self.t.len() - 1] - self.t[0]) / (self.t.len() - 1) as f64;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return None;
         }
         let sf = phaseless(&self.steer, 10.0, dt);
