@@ -150,6 +150,24 @@ fn cones_and_path() {
         }
         prev = e;
     }
+    // The smooth path also keeps the axles (0.6 L ahead and behind, small
+    // angle) inside with its margin, and asks less a_y than the flat-in-gate one.
+    assert!(c.path_kind.starts_with("smooth"), "{}", c.path_kind);
+    let reach = 0.6 * 2.8;
+    for i in 0..(c.x_end / 0.05) as usize {
+        let x = i as f64 * 0.05;
+        let (y, d1, _) = c.path.eval(x);
+        for (xp, yp) in [(x + reach, y + reach * d1), (x, y), (x - reach, y - reach * d1)] {
+            for g in &c.gates {
+                if xp >= g.x_start && xp <= g.x_end {
+                    assert!(yp + half + 0.095 < g.y_left && yp - half - 0.095 > g.y_right, "x {xp}");
+                }
+            }
+        }
+    }
+    let stepped = course_of(&with("dlc.toml", "path = \"smooth\"", "path = \"transitions\""), 80.0);
+    assert!(stepped.path_kind.starts_with("transitions"));
+    assert!(c.peak_path_ay(22.22) < stepped.peak_path_ay(22.22));
     let pts = c.centerline(0.5);
     assert_eq!(pts.first().unwrap()[0], 0.0);
     assert!((pts.last().unwrap()[0] - c.x_end).abs() < 1e-12);
@@ -303,4 +321,22 @@ fn all_shipped_files_load() {
         let s = ManeuverSpec::load(&file(name)).unwrap();
         assert_eq!((s.kind(), s.default_speed_kmh()), (kind, kmh));
     }
+}
+
+#[test]
+fn spline_interpolates_smoothly() {
+    use itire::maneuver::smooth::Spline;
+    let h = 0.5;
+    let y: Vec<f64> = (0..41).map(|i| (i as f64 * h * 0.3).sin()).collect();
+    let s = Spline::new(0.0, h, y);
+    for k in 4..150 {
+        let x = k as f64 * 0.1 + 0.013;
+        let (v, d1, d2) = s.eval(x);
+        assert!((v - (0.3 * x).sin()).abs() < 2e-4, "x {x}");
+        assert!((d1 - 0.3 * (0.3 * x).cos()).abs() < 2e-3, "x {x}");
+        assert!((d2 + 0.09 * (0.3 * x).sin()).abs() < 5e-3, "x {x}");
+    }
+    // Constant beyond the ends.
+    assert_eq!(s.eval(-1.0), (0.0, 0.0, 0.0));
+    assert_eq!(s.eval(100.0).1, 0.0);
 }

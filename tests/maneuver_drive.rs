@@ -4,7 +4,9 @@
 
 use std::path::Path;
 
-use itire::maneuver::{CarObservation, DriverCommand, ManeuverRun, ManeuverSpec, VehicleInfo, Verdict};
+use itire::maneuver::{
+    CarObservation, DriverCommand, ManeuverRun, ManeuverSpec, SisRun, VehicleInfo, Verdict,
+};
 
 const G: f64 = 9.80665;
 
@@ -211,6 +213,11 @@ fn lc_zero_cones_at_30_50_80() {
     for kmh in [30.0, 50.0, 80.0] {
         let v = drive(&s, kmh);
         assert_clean(&v);
+        // The centre line asks for the target 0.4 g, and the car delivers about that.
+        let c = v.course.as_ref().unwrap();
+        // (3 % less at 30 km/h, where the steep slope lowers the curvature for the same y''.)
+        assert!(c.peak_path_ay_g > 0.37 && c.peak_path_ay_g < 0.401, "{}", c.peak_path_ay_g);
+        assert!(c.max_abs_ay_g > 0.3 && c.max_abs_ay_g < 0.55, "{}", c.max_abs_ay_g);
     }
 }
 
@@ -232,6 +239,7 @@ fn too_narrow_course_hits_cones() {
     let v = drive(&s, 50.0);
     let c = v.course.as_ref().unwrap();
     assert!(c.lane_widths_m[0] < 1.825);
+    assert!(c.path.contains("infeasible"), "{}", c.path);
     assert!(c.cones_hit > 0);
     assert!(!v.passed);
     assert_eq!(c.cones_hit, c.gates.iter().map(|g| g.cones_hit).sum::<usize>());
@@ -279,4 +287,63 @@ fn driver_tolerates_a_different_car() {
         let v = drive_with(&spec(file), kmh, sluggish);
         assert_clean(&v);
     }
+}
+
+/// The master's SWD flow on the test car: SIS both ways, mean |A|, then the
+/// sine with dwell at 6.5 A, coasting from 80 km/h.
+#[test]
+fn sis_then_swd_closed_loop() {
+    let info = Bicycle::new(0.0, 0.0, 0.0, 0.0).info();
+    let dt = 1e-3;
+    let mut a_sum = 0.0;
+    for dir in [1.0, -1.0] {
+        let mut sis = SisRun::new(&info, 80.0, dir);
+        let (x, y, yaw, v) = sis.initial_state();
+        let mut car = Bicycle::new(x, y, yaw, v);
+        let mut t = 0.0;
+        while !sis.finished() && t < 60.0 {
+            let cmd = sis.step(&car.observe(t), dt);
+            car.step(&cmd, dt);
+            t += dt;
+        }
+        let a = sis.amplitude().expect("A");
+        a_sum += a;
+        // Near-neutral test car: A ≈ ratio · L · a_y / v² at 0.3 g (+ tire nonlinearity).
+        let kin = 10.0 * 2.8 * 0.3 * G / (80.0f64 / 3.6).powi(2);
+        assert!(
+            a > kin && a < 1.15 * kin,
+            "A = {:.2}° vs kinematic {:.2}°",
+            a.to_degrees(),
+            kin.to_degrees()
+        );
+    }
+    let a = a_sum / 2.0;
+    let spec = ManeuverSpec::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("maneuvers/swd.toml")).unwrap();
+    let mut run = ManeuverRun::new(&spec, 80.0, &info, Some(a)).unwrap();
+    let (x, y, yaw, v) = run.initial_state();
+    let mut car = Bicycle::new(x, y, yaw, v);
+    let mut t = 0.0;
+    while !run.finished() && t < 30.0 {
+        let cmd = run.step(&car.observe(t), dt);
+        if t > 2.0 {
+            assert_eq!(cmd.throttle, 0.0, "coasting from the start of steer");
+        }
+        car.step(&cmd, dt);
+        t += dt;
+    }
+    let verdict = run.verdict();
+    let s = verdict.swd.as_ref().unwrap();
+    eprintln!("{}", serde_json::to_string_pretty(s).unwrap());
+    assert!(s.error.is_none(), "{:?}", s.error);
+    assert!((s.amplitude_over_a.unwrap() - 6.5).abs() < 1e-9);
+    assert!((s.speed_at_bos_kmh.unwrap() - 80.0).abs() < 1.0);
+    // The stable test car settles: both yaw ratios well under the limits.
+    assert!(s.pass_1_00.unwrap() && s.pass_1_75.unwrap());
+    // The S7.11 displacement (body a_y integrated twice) and the position
+    // across the BOS heading agree to a few per cent (they differ by the yaw
+    // and sideslip the car builds up in 1.07 s).
+    let (d, dp) = (s.lateral_displacement_m.unwrap(), s.lateral_displacement_from_position_m.unwrap());
+    assert!((d - dp).abs() < 0.06 * dp, "{d} vs {dp}");
+    assert!(s.pass_responsiveness == Some(d >= 1.83));
+    assert_eq!(verdict.passed, s.passed);
 }

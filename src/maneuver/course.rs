@@ -6,7 +6,8 @@
 
 use serde::Serialize;
 
-use super::spec::{CourseFile, Kind, OffsetConvention, PathShape, Side};
+use super::smooth::{Spline, smooth_path};
+use super::spec::{CourseFile, Kind, OffsetConvention, PathKind, PathShape, Side};
 use crate::types::Wheel;
 
 /// One gated section: both lane boundaries between `x_start` and `x_end`.
@@ -67,20 +68,26 @@ impl Transition {
     }
 }
 
-/// The driver's reference path y(x): constant pieces joined by transitions.
+/// The driver's reference path y(x): constant pieces joined by transitions,
+/// or a spline (the smooth path) when there is one.
 #[derive(Debug, Clone, Serialize)]
 pub struct RefPath {
     pub y_start: f64,
     pub transitions: Vec<Transition>,
+    #[serde(skip)]
+    pub spline: Option<Spline>,
 }
 
 impl RefPath {
     pub fn straight(y: f64) -> Self {
-        RefPath { y_start: y, transitions: Vec::new() }
+        RefPath { y_start: y, transitions: Vec::new(), spline: None }
     }
 
     /// (y, dy/dx, d²y/dx²) at `x`.
     pub fn eval(&self, x: f64) -> (f64, f64, f64) {
+        if let Some(s) = &self.spline {
+            return s.eval(x);
+        }
         let mut y = self.y_start;
         for tr in &self.transitions {
             if x <= tr.x0 {
@@ -151,6 +158,8 @@ pub struct Course {
     pub centre_shift: f64,
     /// LC: the transition length used (from the file or the target a_y).
     pub transition_length: Option<f64>,
+    /// How the reference path was built.
+    pub path_kind: String,
 }
 
 /// Standard lane width (k·W + 0.25 m) scaled by the file's width factor.
@@ -168,9 +177,10 @@ fn peak_factor(shape: PathShape) -> f64 {
 
 impl Course {
     /// Builds the course for a car of overall width `width` whose outer
-    /// contact-patch edges sit `half_span` either side of its centre line,
-    /// driven at `speed` m/s (the LC target-a_y rule needs it).
-    pub fn build(kind: Kind, c: &CourseFile, width: f64, half_span: f64, speed: f64) -> Course {
+    /// contact-patch edges sit `half_span` either side of its centre line and
+    /// whose axles are at most `reach` from the CG, driven at `speed` m/s
+    /// (the LC target-a_y rule needs it).
+    pub fn build(kind: Kind, c: &CourseFile, width: f64, half_span: f64, reach: f64, speed: f64) -> Course {
         let f = c.width_factor;
         let g0 = c.lead_in_m;
         // (name, x_start, x_end, centre, width) before mirroring.
@@ -281,8 +291,26 @@ impl Course {
                 shape: c.path_shape,
             });
         }
-        let path = RefPath { y_start: levels.first().copied().unwrap_or(0.0), transitions };
+        let mut path = RefPath { y_start: levels.first().copied().unwrap_or(0.0), transitions, spline: None };
         let x_end = gates.last().map(|g| g.x_end).unwrap_or(g0) + c.exit_m;
+        let mut path_kind = format!(
+            "transitions ({:?}, overlap {} m, slack use {})",
+            c.path_shape, c.transition_overlap_m, c.slack_use
+        );
+        if c.path == PathKind::Smooth {
+            let guess = path.clone();
+            match smooth_path(&gates, x_end, half_span, reach, c.path_margin_m, |x| guess.y(x)) {
+                Some(s) => {
+                    path.spline = Some(s);
+                    path_kind = format!("smooth (least bending, margin {} m)", c.path_margin_m);
+                }
+                None => {
+                    path_kind = format!(
+                        "{path_kind}; smooth path infeasible: lane narrower than wheel span + margin"
+                    );
+                }
+            }
+        }
         Course {
             kind,
             gates,
@@ -293,6 +321,7 @@ impl Course {
             offset_convention: convention,
             centre_shift: m * centre_shift,
             transition_length,
+            path_kind,
         }
     }
 

@@ -10,6 +10,7 @@
 pub mod course;
 pub mod driver;
 pub mod filter;
+pub mod smooth;
 pub mod spec;
 pub mod swd;
 pub mod verdict;
@@ -231,7 +232,9 @@ impl ManeuverRun {
                 }))
             }
             (kind, Some(c), _) if kind != Kind::SineWithDwell => {
-                let course = Course::build(kind, c, vehicle.width, vehicle.half_span(), speed);
+                // Axles checked 0.6 L either side of the CG (covers any split up to 60/40).
+                let reach = 0.6 * vehicle.wheelbase;
+                let course = Course::build(kind, c, vehicle.width, vehicle.half_span(), reach, speed);
                 let check = ConeCheck::new(&course, vehicle.tire_width);
                 let time_limit = 2.0 * course.x_end / speed + 10.0;
                 Inner::Course(Box::new(CourseRun {

@@ -76,6 +76,18 @@ pub enum PathShape {
     Cosine,
 }
 
+/// How the driver's reference path is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PathKind {
+    /// Least-bending path keeping the wheel span `path_margin_m` inside every
+    /// gate (falls back to "transitions" when a lane is too narrow for that).
+    Smooth,
+    /// Flat in each gate (shifted by `slack_use`), `path_shape` transitions
+    /// between gates reaching `transition_overlap_m` into them.
+    Transitions,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SpeedMode {
@@ -141,6 +153,11 @@ pub struct CourseFile {
     pub cone_spacing_m: f64,
     #[serde(default = "d_cone_radius")]
     pub cone_radius_m: f64,
+    #[serde(default = "d_path")]
+    pub path: PathKind,
+    /// Smooth path: clearance kept between patch edges and lane limits.
+    #[serde(default = "d_margin")]
+    pub path_margin_m: f64,
     #[serde(default = "d_shape")]
     pub path_shape: PathShape,
     /// How far each transition of the reference path reaches into the gates.
@@ -291,6 +308,12 @@ fn d_cone_spacing() -> f64 {
 }
 fn d_cone_radius() -> f64 {
     0.15
+}
+fn d_path() -> PathKind {
+    PathKind::Smooth
+}
+fn d_margin() -> f64 {
+    0.1
 }
 fn d_shape() -> PathShape {
     PathShape::Quintic
@@ -500,6 +523,7 @@ impl ManeuverSpec {
                 range("course", "cone_radius_m", c.cone_radius_m, 0.02, 1.0)?;
                 range("course", "transition_overlap_m", c.transition_overlap_m, 0.0, 20.0)?;
                 range("course", "slack_use", c.slack_use, 0.0, 1.0)?;
+                range("course", "path_margin_m", c.path_margin_m, 0.0, 2.0)?;
                 let only = |field: &str, present: bool, kinds: &str| -> Result<(), InputError> {
                     if present {
                         Err(self.err(t, "course", field, format!("applies only to kind {kinds}")))
