@@ -60,7 +60,7 @@ pub struct CalibrateArgs {
 }
 
 fn sensor_of(vehicle_path: &Path, model: &VehicleModel) -> Result<SensorConfig> {
-    Ok(SensorConfig::from_vehicle_table(vehicle_path, &model.config.sensor, None)?)
+    Ok(crate::scenario::sensor_config(vehicle_path, &model.config.sensor, None)?)
 }
 
 fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -380,7 +380,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
             None => serde_json::to_value(&doe).unwrap_or_default(),
         };
-        let mut learned = learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, sensor.preset_name())?;
+        let mut learned = learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, &sensor.preset)?;
         for w in wheels {
             let scale = span_check(tire, &sensor, w.name(), pressure_bar, a.seed);
             learned.manifest.unit_scales.push((w.name().to_string(), scale));

@@ -197,7 +197,7 @@ fn lerp_state(a: &TireState, b: &TireState, t: f64) -> TireState {
 pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
     let dt = s.settings.step;
     let info = vehicle_info(s);
-    let amplitude = if s.maneuver.needs_swd_amplitude() { Some(sis_amplitude(s)?) } else { None };
+    let amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell { Some(sis_amplitude(s)?) } else { None };
     let mut maneuver = ManeuverRun::new(&s.maneuver, s.speed_kmh, &info, amplitude)?;
     let mut car = Vehicle::new(s.vehicle.clone(), dt);
     let (x0, y0, yaw0, v0) = maneuver.initial_state();
@@ -236,7 +236,7 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
         cones_hit: 0,
         verdict: serde_json::Value::Null,
         swd_amplitude_deg: amplitude.map(f64::to_degrees),
-        sensor_preset: s.sensor.preset_name().to_string(),
+        sensor_preset: s.sensor.preset.clone(),
         estimator: estimators.iter().any(Option::is_some),
     };
 
@@ -317,7 +317,7 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
                     None => [f64::NAN; 4],
                 });
                 tr.baseline_fy[k]
-                    .push(baseline.as_ref().map_or(f64::NAN, |b| baseline_fy(b, Wheel::ALL[k], st)));
+                    .push(baselines[k].as_ref().map_or(f64::NAN, |b| baseline_fy(b, Wheel::ALL[k], st)));
             }
         }
         if let Some(pb) = options.progress
@@ -332,7 +332,7 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
     }
     summary.duration_s = car.time();
     let verdict = maneuver.verdict();
-    summary.cones_hit = verdict.cones_hit;
+    summary.cones_hit = verdict.course.as_ref().map_or(0, |c| c.cones_hit as u32);
     summary.verdict = serde_json::to_value(&verdict).unwrap_or(serde_json::Value::Null);
     if let Some(obs) = options.observer.as_deref_mut() {
         obs.finish(&summary)?;

@@ -255,7 +255,7 @@ pub fn run(spec: &SweepSpec, jobs: usize, progress: bool) -> Result<SweepOutcome
             .map(|s| (*j, s))
         })
         .collect::<Result<_>>()?;
-    let preset = loaded.first().map(|(_, s)| s.sensor.preset_name().to_string()).unwrap_or_default();
+    let preset = loaded.first().map(|(_, s)| s.sensor.preset.clone()).unwrap_or_default();
     if loaded.iter().any(|(_, s)| s.estimator.is_none()) {
         return Err(Error::Other(
             "the vehicle has no calibrated estimator: run `itire calibrate` first".into(),
