@@ -152,12 +152,18 @@ pub fn fit_report(rows: &[RigRow]) -> String {
     s
 }
 
-/// Term counts per block (inputs, output); the seed's rule counts beside.
+/// Term counts per block (inputs, output) and the learning options.
+#[derive(Debug, Clone)]
 pub struct CascadeSettings {
     pub input_terms: Vec<Vec<usize>>,
+    /// Output terms of the Wang–Mendel partition (also the width of the tuned
+    /// consequent triangles: half-width 2/(n − 1)).
     pub output_terms: Vec<usize>,
     /// Every n-th rig condition is held out of learning and scored.
     pub hold_out_every: usize,
+    /// Sweeps of least-squares tuning of the consequents after Wang–Mendel
+    /// (0 = plain Wang–Mendel consequents on the uniform output partition).
+    pub tuning_sweeps: usize,
 }
 
 impl Default for CascadeSettings {
@@ -166,6 +172,7 @@ impl Default for CascadeSettings {
             input_terms: vec![vec![9, 9, 9], vec![7, 7, 7, 7], vec![7, 7, 7, 7], vec![7, 7, 7, 7]],
             output_terms: vec![41, 41, 41, 41],
             hold_out_every: 7,
+            tuning_sweeps: 40,
         }
     }
 }
@@ -181,22 +188,123 @@ fn truth_of(row: &RigRow, q: Quantity) -> f64 {
     }
 }
 
-/// The value of a block input on a rig row: features as measured, upstream
-/// estimates as the rig's truth (the blocks are learned one by one).
-fn source_on_row(row: &RigRow, src: Source) -> f64 {
-    match src {
-        Source::Feature(f) => row.features[f.index()],
-        Source::Estimate(q) => truth_of(row, q),
-    }
-}
-
 pub struct Learned {
     pub manifest: Manifest,
     pub defs: Vec<EngineDef>,
     pub report: String,
+    /// Normalized errors of the whole cascade on the held-out conditions (α, Fz, Fx, Fy).
+    pub held_out: [ErrorAccumulator; 4],
 }
 
-/// Learns the cascade from rig rows.
+/// The firing strengths (min conjunction) of the grid cells a normalized
+/// input activates in uniform strong partitions: (cell index, strength).
+fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
+    let mut cells: Vec<(usize, f64)> = vec![(0, f64::INFINITY)];
+    let mut stride = 1;
+    let mut strides = vec![0; terms.len()];
+    for i in (0..terms.len()).rev() {
+        strides[i] = stride;
+        stride *= terms[i];
+    }
+    for (i, &n) in terms.iter().enumerate() {
+        let step = 2.0 / (n - 1) as f64;
+        let u = ((x[i].clamp(-1.0, 1.0) + 1.0) / step).min((n - 1) as f64);
+        let lo = (u.floor() as usize).min(n - 2);
+        let f = u - lo as f64;
+        let mut next = Vec::with_capacity(cells.len() * 2);
+        for &(c, m) in &cells {
+            if 1.0 - f > 0.0 {
+                next.push((c + lo * strides[i], m.min(1.0 - f)));
+            }
+            if f > 0.0 {
+                next.push((c + (lo + 1) * strides[i], m.min(f)));
+            }
+        }
+        cells = next;
+    }
+    cells
+}
+
+/// A Wang–Mendel rule base whose consequents are then tuned by least squares
+/// on the same data: each rule gets its own triangular consequent term,
+/// moved by the firing-weighted mean residual of the samples it fires on
+/// (backfitting), which removes the quantization of the output partition.
+fn tune_consequents(
+    def: &EngineDef,
+    terms: &[usize],
+    half_width: f64,
+    cols: &[Vec<f64>],
+    ys: &[f64],
+    sweeps: usize,
+) -> Result<EngineDef> {
+    use crate::estimator::fuzzy::{Engine, Term};
+    let n_in = terms.len();
+    let mut strides = vec![0; n_in];
+    let mut stride = 1;
+    for i in (0..n_in).rev() {
+        strides[i] = stride;
+        stride *= terms[i];
+    }
+    let out_centres: Vec<f64> =
+        def.outputs[0].terms.iter().map(|t| t.as_trapezoid().map_or(0.0, |z| 0.5 * (z[1] + z[2]))).collect();
+    let mut cell_rule = vec![usize::MAX; stride];
+    let mut centre = Vec::with_capacity(def.rules.len());
+    for (r, rule) in def.rules.iter().enumerate() {
+        let cell: usize = rule.antecedent.iter().map(|p| p.term * strides[p.input]).sum();
+        cell_rule[cell] = r;
+        centre.push(out_centres[rule.consequent[0].1]);
+    }
+    let samples: Vec<Vec<f64>> = (0..ys.len()).map(|k| cols.iter().map(|c| c[k]).collect()).collect();
+    let firing: Vec<Vec<(usize, f64)>> = samples
+        .iter()
+        .map(|x| {
+            active_cells(x, terms)
+                .into_iter()
+                .filter(|&(c, _)| cell_rule[c] != usize::MAX)
+                .map(|(c, m)| (cell_rule[c], m))
+                .collect()
+        })
+        .collect();
+    let build = |centre: &[f64]| -> EngineDef {
+        let mut d = def.clone();
+        let out = &mut d.outputs[0];
+        out.terms = centre
+            .iter()
+            .enumerate()
+            .map(|(r, &c)| Term::triangle(format!("r{r}"), c - half_width, c, c + half_width))
+            .collect();
+        for (r, rule) in d.rules.iter_mut().enumerate() {
+            rule.consequent = vec![(0, r)];
+        }
+        d
+    };
+    for _ in 0..sweeps {
+        let engine = Engine::new(build(&centre))?;
+        let mut scratch = engine.scratch();
+        let mut num = vec![0.0; centre.len()];
+        let mut den = vec![0.0; centre.len()];
+        for (x, (fire, &y)) in samples.iter().zip(firing.iter().zip(ys)) {
+            let yh = engine.eval1(x, &mut scratch);
+            if !yh.is_finite() {
+                continue;
+            }
+            for &(r, w) in fire {
+                num[r] += w * (y - yh);
+                den[r] += w;
+            }
+        }
+        for r in 0..centre.len() {
+            if den[r] > 0.0 {
+                centre[r] = (centre[r] + num[r] / den[r]).clamp(-1.0, 1.0);
+            }
+        }
+    }
+    Ok(build(&centre))
+}
+
+/// Learns the cascade from rig rows, block by block in evaluation order;
+/// a block's estimated inputs (α̂, F̂z) are the upstream blocks' outputs on
+/// the same rows, as the cascade sees them in the loop.
 pub fn learn_cascade(
     rows: &[RigRow],
     settings: &CascadeSettings,
@@ -208,25 +316,26 @@ pub fn learn_cascade(
     let mut train: Vec<&RigRow> = Vec::new();
     let mut test: Vec<&RigRow> = Vec::new();
     for (i, r) in usable.iter().enumerate() {
-        if settings.hold_out_every > 0 && i % settings.hold_out_every == 0 {
-            test.push(r)
-        } else {
-            train.push(r)
-        }
+        if settings.hold_out_every > 0 && i % settings.hold_out_every == 0 { test.push(r) } else { train.push(r) }
     }
-    let mut blocks = Vec::new();
-    let mut defs = Vec::new();
+    let mut blocks: Vec<BlockManifest> = Vec::new();
+    let mut defs: Vec<EngineDef> = Vec::new();
+    // Upstream estimates on the training rows, by quantity.
+    let mut estimated: [Option<Vec<f64>>; 4] = Default::default();
     for (b, def) in seed_blocks().into_iter().enumerate() {
         let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
-        let input_ranges: Vec<Range> =
-            def.inputs.iter().map(|&src| Range::of(train.iter().map(|r| source_on_row(r, src)))).collect();
-        let output_range = Range::of(train.iter().map(|r| truth_of(r, def.output)));
-        let cols: Vec<Vec<f64>> = def
+        let raw: Vec<Vec<f64>> = def
             .inputs
             .iter()
-            .zip(&input_ranges)
-            .map(|(&src, rg)| train.iter().map(|r| rg.normalize(source_on_row(r, src))).collect())
+            .map(|&src| match src {
+                Source::Feature(f) => train.iter().map(|r| r.features[f.index()]).collect(),
+                Source::Estimate(q) => estimated[q as usize].clone().unwrap_or_else(|| train.iter().map(|r| truth_of(r, q)).collect()),
+            })
             .collect();
+        let input_ranges: Vec<Range> = raw.iter().map(|c| Range::of(c.iter().copied())).collect();
+        let output_range = Range::of(train.iter().map(|r| truth_of(r, def.output)));
+        let cols: Vec<Vec<f64>> =
+            raw.iter().zip(&input_ranges).map(|(c, rg)| c.iter().map(|&v| rg.normalize(v)).collect()).collect();
         let ys: Vec<f64> = train.iter().map(|r| output_range.normalize(truth_of(r, def.output))).collect();
         let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
         let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -238,7 +347,21 @@ pub fn learn_cascade(
         };
         let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
         let mut engine_def = learned.engine.def().clone();
+        if settings.tuning_sweeps > 0 {
+            let half_width = 2.0 / (settings.output_terms[b] - 1) as f64;
+            engine_def = tune_consequents(&engine_def, &ls.input_terms, half_width, &cols, &ys, settings.tuning_sweeps)?;
+        }
         engine_def.name = format!("{}_block", def.output.name());
+        // This block's estimates on the training rows feed the next blocks.
+        let engine = crate::estimator::fuzzy::Engine::new(engine_def.clone())?;
+        let mut scratch = engine.scratch();
+        let est: Vec<f64> = (0..ys.len())
+            .map(|k| {
+                let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
+                output_range.denormalize(engine.eval1(&x, &mut scratch))
+            })
+            .collect();
+        estimated[def.output as usize] = Some(est);
         blocks.push(BlockManifest {
             def: def.clone(),
             file: format!("{}.fis", def.output.name()),
@@ -265,31 +388,36 @@ pub fn learn_cascade(
     let cascade = Cascade::from_parts(manifest.clone(), defs.clone())?;
     let mut scratch = cascade.scratches();
     let mut acc = [ErrorAccumulator::default(); 4];
-    for r in &test {
-        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
-        for q in Quantity::ALL {
-            acc[q as usize].push(truth_of(r, q), e[q as usize]);
+    let mut acc_train = [ErrorAccumulator::default(); 4];
+    for (set, acc) in [(&test, &mut acc), (&train, &mut acc_train)] {
+        for r in set.iter() {
+            let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+            for q in Quantity::ALL {
+                acc[q as usize].push(truth_of(r, q), e[q as usize]);
+            }
         }
     }
     let mut report = String::from(
-        "## Cascade\n\n| block | inputs | terms | rules learned (+filled) | seed's rules | held-out E |\n|---|---|---|---:|---:|---:|\n",
+        "| block | inputs | terms | rules learned (+filled) | seed's rules | E learning | E held out |\n|---|---|---|---:|---:|---:|---:|\n",
     );
-    for (b, bm) in manifest.blocks.iter().enumerate() {
+    for bm in &manifest.blocks {
+        let q = bm.def.output as usize;
         let _ = writeln!(
             report,
-            "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} |",
+            "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} | {:.4} |",
             bm.def.output.name(),
             bm.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
             bm.input_terms,
             bm.output_terms,
             bm.rules_learned,
             bm.rules_filled,
-            SEED_RULES[b],
-            acc[bm.def.output as usize].normalized_error()
+            bm.seed_rules,
+            acc_train[q].normalized_error(),
+            acc[q].normalized_error()
         );
     }
     let _ = writeln!(report, "\n{} rig conditions for learning, {} held out.", train.len(), test.len());
-    Ok(Learned { manifest, defs, report })
+    Ok(Learned { manifest, defs, report, held_out: acc })
 }
 
 /// Which gauge gives a feature (ch1, ch2, ch3): one gain per gauge.
