@@ -169,10 +169,10 @@ pub struct CascadeSettings {
 impl Default for CascadeSettings {
     fn default() -> Self {
         Self {
-            input_terms: vec![vec![9, 9, 9], vec![7, 7, 7, 7], vec![7, 7, 7, 7], vec![7, 7, 7, 7]],
-            output_terms: vec![41, 41, 41, 41],
+            input_terms: vec![vec![15, 15, 15], vec![9, 9, 9, 9], vec![9, 9, 9, 9], vec![9, 9, 9, 9]],
+            output_terms: vec![81, 81, 81, 81],
             hold_out_every: 7,
-            tuning_sweeps: 40,
+            tuning_sweeps: 60,
         }
     }
 }
@@ -295,7 +295,8 @@ fn tune_consequents(
         }
         for r in 0..centre.len() {
             if den[r] > 0.0 {
-                centre[r] = (centre[r] + num[r] / den[r]).clamp(-1.0, 1.0);
+                // Under-relaxed: neighbouring rules share samples.
+                centre[r] = (centre[r] + 0.7 * num[r] / den[r]).clamp(-1.0, 1.0);
             }
         }
     }

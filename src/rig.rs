@@ -55,13 +55,16 @@ impl Doe {
     /// What the car needs: both slip signs, slip ratio for Fx, loads and
     /// speeds up to the car's envelope, at the car's inflation pressure.
     pub fn vehicle(pressure_bar: f64) -> Doe {
+        // The envelope of the built-in car in DLC / LC / SWD at 30-80 km/h
+        // (measured: |α| ≤ 4.5°, |κ| ≤ 0.003, |Fx| ≤ 200 N, Fz 0.4-2.5 kN),
+        // with margin; slip levels are denser near zero, where the car runs.
         Doe {
             name: "vehicle".into(),
             pressure_bar: vec![pressure_bar],
-            fz: vec![150.0, 400.0, 700.0, 1000.0, 1300.0, 1600.0, 1900.0, 2200.0, 2600.0],
-            speed_kmh: vec![20.0, 40.0, 60.0, 80.0, 100.0],
-            alpha_deg: vec![-12.0, -9.0, -6.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 6.0, 9.0, 12.0],
-            kappa: vec![-0.08, -0.04, -0.02, 0.0, 0.02, 0.04, 0.08],
+            fz: vec![300.0, 600.0, 900.0, 1200.0, 1500.0, 1800.0, 2100.0, 2400.0, 2700.0],
+            speed_kmh: vec![20.0, 35.0, 50.0, 65.0, 80.0, 95.0],
+            alpha_deg: vec![-5.0, -3.5, -2.5, -1.75, -1.0, -0.5, 0.0, 0.5, 1.0, 1.75, 2.5, 3.5, 5.0],
+            kappa: vec![-0.004, -0.002, 0.0, 0.002, 0.004],
             gamma_deg: vec![0.0],
         }
     }

@@ -65,7 +65,13 @@ impl Range {
             .into_iter()
             .filter(|v| v.is_finite())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-        Range { min, max }
+        if max > min {
+            Range { min, max }
+        } else {
+            // A constant calibration variable: a unit-wide range around it.
+            let c = if min.is_finite() { min } else { 0.0 };
+            Range { min: c - 0.5, max: c + 0.5 }
+        }
     }
     pub fn normalize(&self, x: f64) -> f64 {
         2.0 * (x - self.min) / (self.max - self.min) - 1.0
