@@ -13,6 +13,10 @@
 use super::defuzz::{self, Piece};
 use super::model::{Connective, Defuzz, EngineDef, NoRule, SNorm};
 
+/// fuzzylite's `macheps`: its rules fire only when `degree ≥ 1e-6`
+/// (`Rule::trigger` uses the tolerant `Op::isGt(degree, 0)`).
+pub const FUZZYLITE_MACHEPS: f64 = 1e-6;
+
 /// Largest dense rule table (cells); bigger grids use the scan path.
 const MAX_TABLE_CELLS: usize = 1 << 22;
 
@@ -25,6 +29,39 @@ impl From<InvalidEngine> for crate::Error {
     fn from(e: InvalidEngine) -> Self {
         crate::Error::Other(e.to_string())
     }
+}
+
+/// A trapezoid as `h · clamp(min((x−a)/(b−a), (d−x)/(d−c)), 0, 1)` with
+/// precomputed reciprocal slopes (∞ for vertical sides: then `0·∞ = NaN` at
+/// the vertex is discarded by `min`, giving the correct 1).
+#[derive(Debug, Clone, Copy)]
+struct Lin {
+    a: f64,
+    d: f64,
+    ir: f64,
+    ifl: f64,
+    h: f64,
+}
+
+impl Lin {
+    fn of(t: &super::terms::Term) -> Option<Lin> {
+        let [a, b, c, d] = t.as_trapezoid()?;
+        Some(Lin { a, d, ir: 1.0 / (b - a), ifl: 1.0 / (d - c), h: t.height })
+    }
+}
+
+/// One consequent of a rule, resolved for the hot path.
+#[derive(Debug, Clone, Copy)]
+struct Cons {
+    out: u32,
+    term: u32,
+    /// Index into the flattened per-output-term degrees.
+    slot: u32,
+    /// Max aggregation (merge by term) rather than keeping each contribution.
+    max: bool,
+    /// Degrees below this do not fire: fuzzylite's 1e-6 tolerance in midpoint
+    /// mode, 0 otherwise.
+    fire_min: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -44,8 +81,14 @@ pub struct Engine {
     /// Offsets of each input's / output's terms in the flattened arrays.
     in_off: Vec<usize>,
     out_off: Vec<usize>,
+    /// Per input whose terms are all piecewise linear: their fast form.
+    in_lin: Vec<Option<Vec<Lin>>>,
     /// Per output term: its trapezoid (if piecewise linear).
     out_tz: Vec<Option<[f64; 4]>>,
+    /// Rule weights and flattened consequents (hot-path copies of `def.rules`).
+    weights: Vec<f64>,
+    cons_start: Vec<u32>,
+    cons: Vec<Cons>,
     /// Rule consequents in total (bound on kept contributions, non-max aggregation).
     n_consequents: usize,
 }
@@ -88,8 +131,29 @@ impl Engine {
         }
         let out_tz = def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
         let table = build_table(&def);
+        let in_lin = def
+            .inputs
+            .iter()
+            .map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>())
+            .collect();
         let n_consequents = def.rules.iter().map(|r| r.consequent.len()).sum();
-        Ok(Engine { def, table, in_off, out_off, out_tz, n_consequents })
+        let weights = def.rules.iter().map(|r| r.weight).collect();
+        let mut cons_start = vec![0u32];
+        let mut cons = Vec::new();
+        for r in &def.rules {
+            for &(o, t) in &r.consequent {
+                let v = &def.outputs[o];
+                cons.push(Cons {
+                    out: o as u32,
+                    term: t as u32,
+                    slot: (out_off[o] + t) as u32,
+                    max: v.aggregation == SNorm::Max,
+                    fire_min: if let Defuzz::Midpoint(_) = v.defuzz { FUZZYLITE_MACHEPS } else { 0.0 },
+                });
+            }
+            cons_start.push(cons.len() as u32);
+        }
+        Ok(Engine { def, table, in_lin, in_off, out_off, out_tz, weights, cons_start, cons, n_consequents })
     }
 
     pub fn def(&self) -> &EngineDef {
@@ -191,30 +255,47 @@ impl Engine {
             let x = if v.lock_range { inputs[i].clamp(v.min, v.max) } else { inputs[i] };
             s.x[i] = x;
             let off = self.in_off[i];
+            let n = v.terms.len();
+            let (mu, active) = (&mut s.mu[off..off + n], &mut s.active[off..off + n]);
             let mut k = 0;
-            for (t, term) in v.terms.iter().enumerate() {
-                let m = term.membership(x);
-                s.mu[off + t] = m;
-                if m > 0.0 {
-                    s.active[off + k] = (t as u32, m);
-                    k += 1;
+            if let Some(lin) = &self.in_lin[i] {
+                // Branch-free: unpredictable vertex tests dominated the cost.
+                // NaN x gives NaN here; `max(0)` then maps it to 0 (no firing).
+                for (t, l) in lin.iter().enumerate() {
+                    let m = l.h * ((x - l.a) * l.ir).min((l.d - x) * l.ifl).min(1.0).max(0.0);
+                    mu[t] = m;
+                    active[k] = (t as u32, m);
+                    k += (m > 0.0) as usize;
+                }
+            } else {
+                for (t, term) in v.terms.iter().enumerate() {
+                    let m = term.membership(x);
+                    mu[t] = m;
+                    active[k] = (t as u32, m);
+                    k += (m > 0.0) as usize;
                 }
             }
             s.n_active[i] = k;
         }
     }
 
-    #[inline]
-    fn fire(&self, rule: usize, degree: f64, s: &mut Scratch) {
+    /// Applies rule `rule` fired with antecedent degree `antecedent`.
+    #[inline(always)]
+    fn fire(&self, rule: usize, antecedent: f64, s: &mut Scratch) {
+        let degree = self.weights[rule] * antecedent;
         if !(degree > 0.0) {
             return;
         }
-        for &(o, t) in &self.def.rules[rule].consequent {
-            if self.def.outputs[o].aggregation == SNorm::Max {
-                let a = &mut s.alpha[self.out_off[o] + t];
+        let (a, b) = (self.cons_start[rule] as usize, self.cons_start[rule + 1] as usize);
+        for c in &self.cons[a..b] {
+            if degree < c.fire_min {
+                continue;
+            }
+            if c.max {
+                let a = &mut s.alpha[c.slot as usize];
                 *a = a.max(degree);
             } else {
-                s.contrib.push((o as u32, t as u32, degree));
+                s.contrib.push((c.out, c.term, degree));
             }
         }
     }
@@ -238,7 +319,7 @@ impl Engine {
             let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
             for k in a..b {
                 let r = table.rules[k] as usize;
-                self.fire(r, self.def.rules[r].weight * degree, s);
+                self.fire(r, degree, s);
             }
             // Odometer over the active terms of each input.
             let mut i = 0;
@@ -274,7 +355,7 @@ impl Engine {
                     }
                 };
             }
-            self.fire(r, rule.weight * degree, s);
+            self.fire(r, degree, s);
         }
     }
 

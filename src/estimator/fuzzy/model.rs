@@ -51,7 +51,8 @@ pub enum Defuzz {
     /// (piecewise-polynomial with exact Gauss–Legendre for probor aggregation).
     /// Needs triangular / trapezoidal output terms.
     Exact,
-    /// fuzzylite's rule: `N` samples at `min + (i + ½)·(max − min)/N`.
+    /// fuzzylite 6 compatibility: `N` samples at `min + (i + ½)·(max − min)/N`,
+    /// and, as in fuzzylite, a rule whose degree is below 1e-6 does not fire.
     Midpoint(usize),
     /// MATLAB's rule: `N` samples from `min` to `max`, endpoints included (N = 101).
     Discrete(usize),
@@ -102,7 +103,7 @@ pub struct InputVariable {
     pub terms: Vec<Term>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct OutputVariable {
     pub name: String,
     pub min: f64,
@@ -115,6 +116,22 @@ pub struct OutputVariable {
     pub no_rule: NoRule,
     /// Value for `NoRule::Default` (and `HoldPrevious` before any valid value).
     pub default: f64,
+}
+
+/// Field-wise, with NaN defaults equal to each other (the usual NaN default
+/// would otherwise make no engine equal to itself).
+impl PartialEq for OutputVariable {
+    fn eq(&self, o: &Self) -> bool {
+        self.name == o.name
+            && self.min == o.min
+            && self.max == o.max
+            && self.lock_range == o.lock_range
+            && self.terms == o.terms
+            && self.aggregation == o.aggregation
+            && self.defuzz == o.defuzz
+            && self.no_rule == o.no_rule
+            && (self.default == o.default || (self.default.is_nan() && o.default.is_nan()))
+    }
 }
 
 /// `input is [not] term`.
