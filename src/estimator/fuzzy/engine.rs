@@ -156,6 +156,14 @@ impl Engine {
         Ok(Engine { def, table, in_lin, in_off, out_off, out_tz, weights, cons_start, cons, n_consequents })
     }
 
+    /// Like `new` but always scanning every rule (reference for the table
+    /// path in tests, and for benchmarking it).
+    pub fn new_scan(def: EngineDef) -> Result<Engine, InvalidEngine> {
+        let mut e = Engine::new(def)?;
+        e.table = None;
+        Ok(e)
+    }
+
     pub fn def(&self) -> &EngineDef {
         &self.def
     }
@@ -235,6 +243,12 @@ impl Engine {
         for (o, y) in out.iter_mut().enumerate() {
             *y = self.defuzzify(o, s);
         }
+    }
+
+    /// After `eval`: the aggregated firing degree of each term of `output`
+    /// (max-aggregated outputs; zeros otherwise). For diagnostics and tests.
+    pub fn term_degrees<'a>(&self, s: &'a Scratch, output: usize) -> &'a [f64] {
+        &s.alpha[self.out_off[output]..self.out_off[output + 1]]
     }
 
     /// Single-output convenience (output 0).
