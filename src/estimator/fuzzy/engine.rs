@@ -116,6 +116,9 @@ pub struct Scratch {
     prev: Vec<f64>,
     /// How many output values fell back to the no-rule policy (diagnostic).
     pub no_rule_count: u64,
+    /// How many rules were evaluated, over all calls (diagnostic: the table
+    /// path evaluates only the rules of activated cells).
+    pub rules_visited: u64,
 }
 
 impl Engine {
@@ -224,6 +227,7 @@ impl Engine {
             lines: Vec::with_capacity(max_pieces),
             prev: self.def.outputs.iter().map(|o| o.default).collect(),
             no_rule_count: 0,
+            rules_visited: 0,
         }
     }
 
@@ -331,6 +335,7 @@ impl Engine {
                 degree = if i == 0 { m } else { conj.apply(degree, m) };
             }
             let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
+            s.rules_visited += (b - a) as u64;
             for k in a..b {
                 let r = table.rules[k] as usize;
                 self.fire(r, degree, s);
@@ -352,6 +357,7 @@ impl Engine {
     }
 
     fn activate_scan(&self, s: &mut Scratch) {
+        s.rules_visited += self.def.rules.len() as u64;
         for (r, rule) in self.def.rules.iter().enumerate() {
             let mut degree = match rule.connective {
                 Connective::And => 1.0,
