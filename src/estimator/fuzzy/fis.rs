@@ -6,6 +6,9 @@
 //! `not` (negative index), weights and AND (1) / OR (2) connectives, and
 //! fuzzylite's extension keys `LockRange`, `Default`, `LockPrevious`,
 //! `Enabled`. Anything else is an error naming file, line and keyword.
+//! We write the settings MATLAB lacks (input/output lock-range, default
+//! value, hold-previous) as `%itire: Key=Value` comment lines, which MATLAB
+//! and fuzzylite skip and our importer reads, so round trips are lossless.
 //!
 //! A `.fis` carries no centroid resolution, so the imported defuzzifier is our
 //! `Exact` centroid when every output term is triangular/trapezoidal and
@@ -21,6 +24,9 @@ use super::model::{
 };
 use super::terms::{Mf, Term};
 use crate::error::InputError;
+
+/// Prefix of the comment lines carrying settings MATLAB's format lacks.
+pub const ITIRE_DIRECTIVE: &str = "%itire:";
 
 #[derive(Clone, Copy, PartialEq)]
 enum Sec {
@@ -80,7 +86,13 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
     let mut rule_lines: Vec<(usize, String)> = Vec::new();
     for (idx, raw) in text.lines().enumerate() {
         let ln = idx + 1;
-        let line = strip_comment(raw).trim();
+        // Our extension directives hide in comments so MATLAB and fuzzylite
+        // (which skip `%` lines) still read the file.
+        let directive = raw.trim_start().strip_prefix(ITIRE_DIRECTIVE);
+        let line = match directive {
+            Some(d) => d.trim(),
+            None => strip_comment(raw).trim(),
+        };
         if line.is_empty() || line.starts_with("//") {
             continue;
         }
@@ -124,6 +136,9 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
             return Err(err(ln, line, format!("expected `Key=Value`, found `{line}`")));
         };
         let (key, value) = (key.trim(), value.trim());
+        if directive.is_some() && !matches!(key, "LockRange" | "Default" | "LockPrevious") {
+            return Err(err(ln, key, format!("unknown {ITIRE_DIRECTIVE} directive `{key}`")));
+        }
         let int = |v: &str| v.parse::<usize>().map_err(|_| err(ln, key, format!("`{v}` is not a count")));
         match sec {
             Sec::None => return Err(err(ln, key, "key outside any section".into())),
@@ -454,7 +469,7 @@ pub fn to_string(def: &EngineDef) -> Result<String, String> {
             let _ = writeln!(s, "{}", mf_line(k + 1, t)?);
         }
         if v.lock_range {
-            let _ = writeln!(s, "LockRange=1");
+            let _ = writeln!(s, "{ITIRE_DIRECTIVE} LockRange=1");
         }
     }
     for (o, v) in def.outputs.iter().enumerate() {
@@ -465,16 +480,17 @@ pub fn to_string(def: &EngineDef) -> Result<String, String> {
         for (k, t) in v.terms.iter().enumerate() {
             let _ = writeln!(s, "{}", mf_line(k + 1, t)?);
         }
-        // fuzzylite's extension keys, only when they say something.
+        // Settings MATLAB's format lacks, as comment directives, only when
+        // they say something.
         if v.lock_range {
-            let _ = writeln!(s, "LockRange=1");
+            let _ = writeln!(s, "{ITIRE_DIRECTIVE} LockRange=1");
         }
         let default = if v.no_rule == NoRule::MidRange { 0.5 * (v.min + v.max) } else { v.default };
         if !default.is_nan() {
-            let _ = writeln!(s, "Default={}", fmt_num(default));
+            let _ = writeln!(s, "{ITIRE_DIRECTIVE} Default={}", fmt_num(default));
         }
         if v.no_rule == NoRule::HoldPrevious {
-            let _ = writeln!(s, "LockPrevious=1");
+            let _ = writeln!(s, "{ITIRE_DIRECTIVE} LockPrevious=1");
         }
     }
     let _ = writeln!(s, "\n[Rules]");
