@@ -15,7 +15,12 @@ fn bench_largest_block_vs_fuzzylite() {
     let rows = manifold_rows(20_000, 7);
     let learned = learn(&rows, [9, 9, 9, 9], 17);
     let engine = learned.engine;
-    println!("block: {} rules of {} cells, table-indexed = {}", engine.def().rules.len(), learned.stats.cells, engine.is_table_indexed());
+    println!(
+        "block: {} rules of {} cells, table-indexed = {}",
+        engine.def().rules.len(),
+        learned.stats.cells,
+        engine.is_table_indexed()
+    );
     assert!(engine.is_table_indexed());
     // Inputs on the training manifold (where the estimator runs) and uniform.
     let on: Vec<Vec<f64>> = manifold_rows(10_000, 99).into_iter().map(|r| r.0).collect();
@@ -24,7 +29,9 @@ fn bench_largest_block_vs_fuzzylite() {
     let ns_uni = bench_block(&engine, &uni, 7);
     let mid = engine.with_defuzz(Defuzz::Midpoint(100)).unwrap();
     let ns_mid = bench_block(&mid, &on, 7);
-    println!("ours exact: {ns_on:.0} ns/inference on the manifold, {ns_uni:.0} ns uniform; midpoint:100 {ns_mid:.0} ns");
+    println!(
+        "ours exact: {ns_on:.0} ns/inference on the manifold, {ns_uni:.0} ns uniform; midpoint:100 {ns_mid:.0} ns"
+    );
 
     let Some(fl) = fuzzylite("bench_largest_block_vs_fuzzylite (fuzzylite side)") else { return };
     let dir = tmp_dir("fuzzy_bench");
@@ -37,7 +44,11 @@ fn bench_largest_block_vs_fuzzylite() {
         .output()
         .unwrap();
     assert!(st.status.success());
-    let out = Command::new(&fl).current_dir(&dir).args(["benchmark", "block.fll", "block.fld", "3"]).output().unwrap();
+    let out = Command::new(&fl)
+        .current_dir(&dir)
+        .args(["benchmark", "block.fll", "block.fld", "3"])
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     // TSV: header line then values; mean(t) is ns per run over all rows.
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
@@ -47,7 +58,11 @@ fn bench_largest_block_vs_fuzzylite() {
     let mean: f64 = col("mean(t)").parse().unwrap();
     let evals: f64 = col("evaluations").parse().unwrap();
     let fl_ns = mean / evals;
-    println!("fuzzylite benchmark: {fl_ns:.0} ns/inference (errors = {}), speed-up ×{:.0}", col("errors"), fl_ns / ns_on);
+    println!(
+        "fuzzylite benchmark: {fl_ns:.0} ns/inference (errors = {}), speed-up ×{:.0}",
+        col("errors"),
+        fl_ns / ns_on
+    );
     assert!(ns_on < 1000.0, "exact inference {ns_on:.0} ns ≥ 1 µs");
     assert!(fl_ns / ns_on >= 50.0, "only ×{:.0} faster than fuzzylite", fl_ns / ns_on);
 }

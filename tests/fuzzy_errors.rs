@@ -65,7 +65,8 @@ RuleBlock: rb
 /// Replaces the line starting with `from` by `to`; returns text and its 1-based line.
 fn edit(base: &str, from: &str, to: &str) -> (String, usize) {
     let lines: Vec<&str> = base.lines().collect();
-    let at = lines.iter().position(|l| l.trim_start().starts_with(from)).unwrap_or_else(|| panic!("no `{from}`"));
+    let at =
+        lines.iter().position(|l| l.trim_start().starts_with(from)).unwrap_or_else(|| panic!("no `{from}`"));
     let mut out: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
     out[at] = to.to_string();
     (out.join("\n") + "\n", at + 1)
@@ -158,16 +159,20 @@ fn cli_exits_2_on_bad_engine_or_inputs() {
             .args(extra)
             .output()
             .unwrap();
-        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned(), String::from_utf8_lossy(&out.stdout).into_owned())
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
     };
     let (code, err, _) = run(&bad, "x\n0.5\n", &[]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("bad.fis:3:") && err.contains("Type"), "{err}");
     for (csv_text, needle) in [
-        ("x,w\n0.5,1\n", "`w`"),        // unknown column
-        ("w\n0.5\n", "`w`"),            // missing input
-        ("x\nabc\n", ":2"),              // bad number, line 2
-        ("x\n0.5,1\n", ":2"),            // ragged row
+        ("x,w\n0.5,1\n", "`w`"), // unknown column
+        ("w\n0.5\n", "`w`"),     // missing input
+        ("x\nabc\n", ":2"),      // bad number, line 2
+        ("x\n0.5,1\n", ":2"),    // ragged row
         ("", "empty"),
     ] {
         let (code, err, _) = run(&good, csv_text, &[]);

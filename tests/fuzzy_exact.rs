@@ -4,8 +4,8 @@
 mod fuzzy_common;
 use fuzzy_common::*;
 use itire::estimator::fuzzy::{
-    Connective, Defuzz, Engine, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
-    Term, random_rows,
+    Connective, Defuzz, Engine, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm,
+    TNorm, Term, random_rows,
 };
 
 /// Max |exact − midpoint(N)| over `rows`; both must agree on "no rule fired".
@@ -33,7 +33,12 @@ fn learned_blocks() -> Vec<(String, Engine)> {
     let sparse = learn(&manifold_rows(20_000, 2), [9, 9, 9, 9], 17).engine;
     let mut out = vec![("wm 7x5x5x5 -> 9".to_string(), dense.clone()), ("wm 9^4 -> 17".to_string(), sparse)];
     // The same rules under the other operator combinations.
-    for (imp, agg) in [(TNorm::Prod, SNorm::Max), (TNorm::Min, SNorm::Probor), (TNorm::Prod, SNorm::Probor), (TNorm::Min, SNorm::Sum)] {
+    for (imp, agg) in [
+        (TNorm::Prod, SNorm::Max),
+        (TNorm::Min, SNorm::Probor),
+        (TNorm::Prod, SNorm::Probor),
+        (TNorm::Min, SNorm::Sum),
+    ] {
         let mut def = dense.def().clone();
         def.implication = imp;
         def.conjunction = imp;
@@ -101,8 +106,12 @@ fn midpoint_error_is_within_the_resolution_bound() {
         for n in [100, 200, 1000] {
             let h = range / n as f64;
             let gap_all = max_gap(&engine, n, &rows);
-            let resolved: Vec<Vec<f64>> =
-                rows.iter().zip(&alpha_min).filter(|(_, a)| **a * w >= 2.0 * h).map(|(r, _)| r.clone()).collect();
+            let resolved: Vec<Vec<f64>> = rows
+                .iter()
+                .zip(&alpha_min)
+                .filter(|(_, a)| **a * w >= 2.0 * h)
+                .map(|(r, _)| r.clone())
+                .collect();
             let gap = max_gap(&engine, n, &resolved);
             let bound = 4.0 * h * h / w;
             println!(
@@ -118,7 +127,12 @@ fn midpoint_error_is_within_the_resolution_bound() {
         // MATLAB's 101-point rule: the research note's 5e-3 on [-1,1]; assert 1 % of range.
         let d = engine.with_defuzz(Defuzz::MATLAB).unwrap();
         let (ye, yd) = (eval_all(&engine, &rows), eval_all(&d, &rows));
-        let worst = ye.iter().zip(&yd).filter(|(a, _)| !a[0].is_nan()).map(|(a, b)| (a[0] - b[0]).abs()).fold(0.0, f64::max);
+        let worst = ye
+            .iter()
+            .zip(&yd)
+            .filter(|(a, _)| !a[0].is_nan())
+            .map(|(a, b)| (a[0] - b[0]).abs())
+            .fold(0.0, f64::max);
         println!("{name}: matlab discrete 101: max error {worst:.2e}");
         assert!(worst > 0.0 && worst <= 0.01 * range, "{name}: discrete error {worst:e}");
     }
@@ -157,7 +171,12 @@ fn irregular(imp: TNorm, agg: SNorm) -> Engine {
         default: f64::NAN,
     };
     let p = |input, term, negated| Proposition { input, term, negated };
-    let rule = |ante: Vec<Proposition>, c, t, w| Rule { antecedent: ante, connective: c, consequent: vec![(0, t)], weight: w };
+    let rule = |ante: Vec<Proposition>, c, t, w| Rule {
+        antecedent: ante,
+        connective: c,
+        consequent: vec![(0, t)],
+        weight: w,
+    };
     let rules = vec![
         rule(vec![p(0, 0, false), p(1, 0, false)], Connective::And, 0, 1.0),
         rule(vec![p(0, 1, false), p(1, 2, true)], Connective::And, 1, 0.8),

@@ -24,7 +24,13 @@ fn check_against_fld(engine: &Engine, fld_path: &Path) -> f64 {
     for (row, y) in data.rows.iter().zip(&ours) {
         for (o, &v) in y.iter().enumerate() {
             let d = diff(v, row[n_in + o]);
-            assert!(d <= 1e-6, "{}: inputs {:?}: ours {v} vs fuzzylite {}", fld_path.display(), &row[..n_in], row[n_in + o]);
+            assert!(
+                d <= 1e-6,
+                "{}: inputs {:?}: ours {v} vs fuzzylite {}",
+                fld_path.display(),
+                &row[..n_in],
+                row[n_in + o]
+            );
             worst = worst.max(d);
         }
     }
@@ -79,7 +85,10 @@ fn simple_dimmer_nan_rows_are_nan_under_the_nan_policy() {
     let dir = Path::new("/usr/share/doc/fuzzylite/examples/mamdani");
     let (fll, fld_path) = (dir.join("SimpleDimmer.fll"), dir.join("SimpleDimmer.fld"));
     if !fll.exists() || !fld_path.exists() {
-        eprintln!("\n!!!!! SKIPPING simple_dimmer test: {} missing (apt-get install -y fuzzylite) !!!!!\n", fll.display());
+        eprintln!(
+            "\n!!!!! SKIPPING simple_dimmer test: {} missing (apt-get install -y fuzzylite) !!!!!\n",
+            fll.display()
+        );
         return;
     }
     let engine = fuzzy::load(&fll).unwrap();

@@ -7,7 +7,12 @@ use fuzzy_common::*;
 use itire::estimator::fuzzy::{Engine, random_rows};
 use itire::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel};
 
-fn settings(input_terms: Vec<usize>, output_terms: usize, conflict: ConflictPolicy, coverage: CoveragePolicy) -> LearnSettings {
+fn settings(
+    input_terms: Vec<usize>,
+    output_terms: usize,
+    conflict: ConflictPolicy,
+    coverage: CoveragePolicy,
+) -> LearnSettings {
     LearnSettings { input_terms, output_terms, conflict, coverage }
 }
 
@@ -64,7 +69,13 @@ fn nearest_cell_coverage_fills_every_cell() {
     // Cell 2 is equidistant from both: the mean term (0 + 4)/2.
     assert_eq!(got, [Some(0), Some(0), Some(2), Some(4), Some(4)]);
 
-    let l = wang_mendel(&NAMES, "y", &manifold_rows(2000, 3), &settings(vec![5, 5, 5, 5], 9, ConflictPolicy::MaxDegree, CoveragePolicy::NearestCell)).unwrap();
+    let l = wang_mendel(
+        &NAMES,
+        "y",
+        &manifold_rows(2000, 3),
+        &settings(vec![5, 5, 5, 5], 9, ConflictPolicy::MaxDegree, CoveragePolicy::NearestCell),
+    )
+    .unwrap();
     assert!(l.stats.rules_from_data < 625);
     assert_eq!(l.stats.rules_from_data + l.stats.rules_filled, 625);
     assert_eq!(l.engine.def().rules.len(), 625);
@@ -115,7 +126,9 @@ fn table_path_cost_does_not_grow_with_the_rule_count() {
     // inference evaluates at most 2^4 = 16 rules either way.
     let rows = manifold_rows(3000, 21);
     for coverage in [CoveragePolicy::None, CoveragePolicy::NearestCell] {
-        let l = wang_mendel(&NAMES, "y", &rows, &settings(vec![9; 4], 17, ConflictPolicy::MaxDegree, coverage)).unwrap();
+        let l =
+            wang_mendel(&NAMES, "y", &rows, &settings(vec![9; 4], 17, ConflictPolicy::MaxDegree, coverage))
+                .unwrap();
         let e = &l.engine;
         assert!(e.is_table_indexed());
         let mut sc = e.scratch();
@@ -125,7 +138,11 @@ fn table_path_cost_does_not_grow_with_the_rule_count() {
             e.eval1(r, &mut sc);
             assert!(sc.rules_visited - before <= 16, "{} rules visited", sc.rules_visited - before);
         }
-        println!("{} rules: {:.2} rules visited per inference", e.def().rules.len(), sc.rules_visited as f64 / 1000.0);
+        println!(
+            "{} rules: {:.2} rules visited per inference",
+            e.def().rules.len(),
+            sc.rules_visited as f64 / 1000.0
+        );
     }
 }
 

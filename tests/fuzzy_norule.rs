@@ -101,7 +101,9 @@ fn hold_previous_policy() {
 
 #[test]
 fn file_keys_select_the_policy() {
-    let text = GAP_FLL.replace("default: nan", "default: 0.5").replace("lock-previous: false", "lock-previous: true");
+    let text = GAP_FLL
+        .replace("default: nan", "default: 0.5")
+        .replace("lock-previous: false", "lock-previous: true");
     let def = fll::parse(&text, Path::new("gap.fll")).unwrap();
     assert_eq!(def.outputs[0].no_rule, NoRule::HoldPrevious);
     assert_eq!(def.outputs[0].default, 0.5);
@@ -134,4 +136,16 @@ fn cli_no_rule_option() {
     // Default mode is the file's Centroid 200: a sampled value near −1.
     let y: f64 = run(&[])[1].parse().unwrap();
     assert!(y != -1.0 && (y + 1.0).abs() < 0.02, "{y}");
+}
+
+#[test]
+fn nan_input_fires_nothing() {
+    for d in MODES {
+        let e = gap_engine(d, NoRule::Default, 0.5);
+        let mut s = e.scratch();
+        assert_eq!(e.eval1(&[f64::NAN], &mut s), 0.5, "{d:?}");
+        let lin = fuzzy_common::learn(&fuzzy_common::uniform_rows(2000, 3), [5, 5, 5, 5], 7).engine;
+        let mut s = lin.scratch();
+        assert!(lin.eval1(&[0.1, f64::NAN, 0.2, 0.3], &mut s).is_nan());
+    }
 }

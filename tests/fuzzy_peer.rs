@@ -9,7 +9,15 @@ use itire::estimator::fuzzy::{self, Defuzz, Engine, SNorm, TNorm, fld, random_ro
 
 /// Evaluates `rows` with fuzzylite on `engine` exported as `file` and
 /// returns the max difference to `ours` (NaN must match NaN).
-fn compare(fl: &std::path::Path, dir: &std::path::Path, file: &str, exported: &Engine, ours: &Engine, rows: &[Vec<f64>], res: usize) -> f64 {
+fn compare(
+    fl: &std::path::Path,
+    dir: &std::path::Path,
+    file: &str,
+    exported: &Engine,
+    ours: &Engine,
+    rows: &[Vec<f64>],
+    res: usize,
+) -> f64 {
     let path = dir.join(file);
     fuzzy::save(&path, exported.def(), res).unwrap();
     let theirs = fuzzylite_eval(fl, dir, &path, ours.n_inputs(), rows);
@@ -52,14 +60,19 @@ fn inputs(engine: &Engine) -> Vec<Vec<f64>> {
 
 #[test]
 fn fuzzylite_agrees_with_our_midpoint_mode_on_exported_learned_blocks() {
-    let Some(fl) = fuzzylite("fuzzylite_agrees_with_our_midpoint_mode_on_exported_learned_blocks") else { return };
+    let Some(fl) = fuzzylite("fuzzylite_agrees_with_our_midpoint_mode_on_exported_learned_blocks") else {
+        return;
+    };
     let dir = tmp_dir("fuzzy_peer_mid");
     for (name, engine) in blocks() {
         let rows = inputs(&engine);
         for res in [100, 200] {
             let ours = engine.with_defuzz(Defuzz::Midpoint(res)).unwrap();
             let worst = compare(&fl, &dir, &format!("{name}_{res}.fll"), &ours, &ours, &rows, res);
-            println!("{name}: fuzzylite vs ours, midpoint:{res}: max diff {worst:.2e} over {} rows", rows.len());
+            println!(
+                "{name}: fuzzylite vs ours, midpoint:{res}: max diff {worst:.2e} over {} rows",
+                rows.len()
+            );
             assert!(worst <= 1e-6, "{name} res {res}: {worst:e}");
         }
     }
@@ -85,7 +98,15 @@ fn exact_mode_agrees_with_fuzzylite_at_resolution_100k() {
     let dir = tmp_dir("fuzzy_peer_exact");
     for (name, engine) in blocks().into_iter().take(2) {
         let rows: Vec<Vec<f64>> = manifold_rows(150, 40).into_iter().map(|r| r.0).collect();
-        let worst = compare(&fl, &dir, &format!("{name}_exact.fll"), &engine.with_defuzz(Defuzz::Midpoint(100_000)).unwrap(), &engine, &rows, 100_000);
+        let worst = compare(
+            &fl,
+            &dir,
+            &format!("{name}_exact.fll"),
+            &engine.with_defuzz(Defuzz::Midpoint(100_000)).unwrap(),
+            &engine,
+            &rows,
+            100_000,
+        );
         println!("{name}: ours exact vs fuzzylite Centroid 100000: max diff {worst:.2e}");
         // fuzzylite's own sampling error at 1e5 (≈ 6e-10 measured) + 9 decimals.
         assert!(worst <= 1e-8, "{name}: {worst:e}");

@@ -27,7 +27,10 @@ fn engines() -> Vec<(String, EngineDef)> {
     a.outputs[0].no_rule = NoRule::HoldPrevious;
     a.outputs[0].default = -0.1234567890123;
     v.push(("learned 7x5x3x6".to_string(), a));
-    v.push(("learned sparse 9^4".to_string(), learn(&manifold_rows(3000, 5), [9, 9, 9, 9], 15).engine.into_def()));
+    v.push((
+        "learned sparse 9^4".to_string(),
+        learn(&manifold_rows(3000, 5), [9, 9, 9, 9], 15).engine.into_def(),
+    ));
     for name in ["mam21", "mam22", "shower", "tank", "tank2", "tipper"] {
         let path = shared_data(&format!("fuzzylite-examples/{name}.fll"));
         v.push((name.to_string(), fuzzy::read_def(&path).unwrap()));

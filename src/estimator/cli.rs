@@ -71,7 +71,11 @@ pub fn run(cmd: &FuzzyCommand) -> Result<()> {
             let engine = configure(engine, defuzz.as_deref(), None)?;
             let data = fuzzy::random_rows(&engine, (*rows).max(1), 1);
             let ns = fuzzy::bench_block(&engine, &data, 5);
-            println!("{ns:.1} ns per inference ({} rules, {} rows, best of 5)", engine.def().rules.len(), data.len());
+            println!(
+                "{ns:.1} ns per inference ({} rules, {} rows, best of 5)",
+                engine.def().rules.len(),
+                data.len()
+            );
             Ok(())
         }
     }
@@ -99,9 +103,12 @@ pub fn parse_no_rule(s: &str) -> Result<(NoRule, Option<f64>)> {
         "mid" => Ok((NoRule::MidRange, None)),
         _ => match s.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok((NoRule::Default, Some(v))),
-            _ => Err(InputError::new("<command line>", format!("`{s}`: expected nan, hold, mid or a finite number"))
-                .field("--no-rule")
-                .into()),
+            _ => Err(InputError::new(
+                "<command line>",
+                format!("`{s}`: expected nan, hold, mid or a finite number"),
+            )
+            .field("--no-rule")
+            .into()),
         },
     }
 }
@@ -112,7 +119,8 @@ fn read_text(path: &Path) -> Result<String> {
 
 /// Rows of engine inputs in definition order, from a CSV whose header names them.
 pub fn parse_inputs(text: &str, file: &Path, engine: &Engine) -> Result<Vec<Vec<f64>>> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let mut lines =
+        text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let Some((hln, header)) = lines.next() else {
         return Err(InputError::new(file, "empty CSV: expected a header row of input names").into());
     };
@@ -122,15 +130,22 @@ pub fn parse_inputs(text: &str, file: &Path, engine: &Engine) -> Result<Vec<Vec<
     let mut map = Vec::with_capacity(names.len());
     for name in &names {
         let i = inputs.iter().position(|v| v.name == *name).ok_or_else(|| {
-            InputError::new(file, format!("column `{name}` is not an input of the engine")).at_line(hln + 1).field(*name)
+            InputError::new(file, format!("column `{name}` is not an input of the engine"))
+                .at_line(hln + 1)
+                .field(*name)
         })?;
         if map.contains(&i) {
-            return Err(InputError::new(file, format!("column `{name}` appears twice")).at_line(hln + 1).field(*name).into());
+            return Err(InputError::new(file, format!("column `{name}` appears twice"))
+                .at_line(hln + 1)
+                .field(*name)
+                .into());
         }
         map.push(i);
     }
     if let Some(v) = inputs.iter().enumerate().find(|(i, _)| !map.contains(i)).map(|(_, v)| v) {
-        return Err(InputError::new(file, format!("no column for input `{}`", v.name)).at_line(hln + 1).into());
+        return Err(InputError::new(file, format!("no column for input `{}`", v.name))
+            .at_line(hln + 1)
+            .into());
     }
     let mut rows = Vec::new();
     for (ln, line) in lines {

@@ -9,7 +9,9 @@
 //! term centre. Cells the data never reach can be filled from the nearest
 //! learned cells (L1 distance in index space). Everything is deterministic.
 
-use super::fuzzy::{Connective, Defuzz, Engine, EngineDef, InputVariable, NoRule, OutputVariable, Proposition};
+use super::fuzzy::{
+    Connective, Defuzz, Engine, EngineDef, InputVariable, NoRule, OutputVariable, Proposition,
+};
 use super::fuzzy::{Rule, SNorm, TNorm, Term, uniform_partition};
 use crate::error::{Error, Result};
 
@@ -113,7 +115,8 @@ pub fn wang_mendel_columns(
             return Err(usage(format!("sample {k} is not finite")));
         }
     }
-    let in_terms: Vec<Vec<Term>> = settings.input_terms.iter().map(|&t| uniform_partition(TERM_PREFIX, t, -1.0, 1.0)).collect();
+    let in_terms: Vec<Vec<Term>> =
+        settings.input_terms.iter().map(|&t| uniform_partition(TERM_PREFIX, t, -1.0, 1.0)).collect();
     let out_terms = uniform_partition(TERM_PREFIX, settings.output_terms, -1.0, 1.0);
     let mut strides = vec![0usize; n];
     let mut cells = 1usize;
@@ -192,11 +195,12 @@ pub fn wang_mendel_columns(
     let learned: Vec<usize> = (0..cells).filter(|&c| conseq[c].is_some()).collect();
     let mut filled = 0;
     if settings.coverage == CoveragePolicy::NearestCell && !learned.is_empty() {
-        let coords = |c: usize| -> Vec<usize> { (0..n).map(|i| (c / strides[i]) % settings.input_terms[i]).collect() };
+        let coords =
+            |c: usize| -> Vec<usize> { (0..n).map(|i| (c / strides[i]) % settings.input_terms[i]).collect() };
         let learned_coords: Vec<(Vec<usize>, usize)> =
             learned.iter().map(|&c| (coords(c), conseq[c].unwrap())).collect();
-        for c in 0..cells {
-            if conseq[c].is_some() {
+        for (c, slot) in conseq.iter_mut().enumerate() {
+            if slot.is_some() {
                 continue;
             }
             let here = coords(c);
@@ -212,7 +216,7 @@ pub fn wang_mendel_columns(
             }
             // Rounded mean, half-way cases to the lower term (integer arithmetic).
             let t = (2 * sum + count - 1) / (2 * count);
-            conseq[c] = Some(t);
+            *slot = Some(t);
             filled += 1;
         }
     }
@@ -221,7 +225,11 @@ pub fn wang_mendel_columns(
         if let Some(t) = *t {
             rules.push(Rule {
                 antecedent: (0..n)
-                    .map(|i| Proposition { input: i, term: (c / strides[i]) % settings.input_terms[i], negated: false })
+                    .map(|i| Proposition {
+                        input: i,
+                        term: (c / strides[i]) % settings.input_terms[i],
+                        negated: false,
+                    })
                     .collect(),
                 connective: Connective::And,
                 consequent: vec![(0, t)],
@@ -234,7 +242,13 @@ pub fn wang_mendel_columns(
         inputs: names_in
             .iter()
             .zip(in_terms)
-            .map(|(name, terms)| InputVariable { name: name.to_string(), min: -1.0, max: 1.0, lock_range: true, terms })
+            .map(|(name, terms)| InputVariable {
+                name: name.to_string(),
+                min: -1.0,
+                max: 1.0,
+                lock_range: true,
+                terms,
+            })
             .collect(),
         outputs: vec![OutputVariable {
             name: name_out.to_string(),
@@ -254,6 +268,7 @@ pub fn wang_mendel_columns(
     };
     let engine = Engine::new(def).map_err(|e| usage(e.0))?;
     debug_assert!(engine.is_table_indexed());
-    let stats = LearnStats { samples, cells, rules_from_data: learned.len(), rules_filled: filled, conflicts };
+    let stats =
+        LearnStats { samples, cells, rules_from_data: learned.len(), rules_filled: filled, conflicts };
     Ok(LearnedEngine { engine, stats })
 }

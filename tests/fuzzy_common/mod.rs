@@ -101,7 +101,13 @@ pub fn tmp_dir(name: &str) -> PathBuf {
 }
 
 /// Has fuzzylite evaluate `fll` on `rows`; returns the output columns per row.
-pub fn fuzzylite_eval(fl: &Path, dir: &Path, fll: &Path, n_inputs: usize, rows: &[Vec<f64>]) -> Vec<Vec<f64>> {
+pub fn fuzzylite_eval(
+    fl: &Path,
+    dir: &Path,
+    fll: &Path,
+    n_inputs: usize,
+    rows: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
     let inputs = dir.join("inputs.txt");
     std::fs::write(&inputs, fld::to_string(None, rows)).unwrap();
     let out = dir.join("out.fld");

@@ -134,11 +134,8 @@ impl Engine {
         }
         let out_tz = def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
         let table = build_table(&def);
-        let in_lin = def
-            .inputs
-            .iter()
-            .map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>())
-            .collect();
+        let in_lin =
+            def.inputs.iter().map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>()).collect();
         let n_consequents = def.rules.iter().map(|r| r.consequent.len()).sum();
         let weights = def.rules.iter().map(|r| r.weight).collect();
         let mut cons_start = vec![0u32];
@@ -276,11 +273,14 @@ impl Engine {
             let n = v.terms.len();
             let (mu, active) = (&mut s.mu[off..off + n], &mut s.active[off..off + n]);
             let mut k = 0;
-            if let Some(lin) = &self.in_lin[i] {
+            if x.is_nan() {
+                // A NaN input belongs to no term: its rules cannot fire.
+                mu.iter_mut().for_each(|m| *m = 0.0);
+            } else if let Some(lin) = &self.in_lin[i] {
                 // Branch-free: unpredictable vertex tests dominated the cost.
-                // NaN x gives NaN here; `max(0)` then maps it to 0 (no firing).
+                // The inner `min` drops the NaN of 0·∞ at a vertical side.
                 for (t, l) in lin.iter().enumerate() {
-                    let m = l.h * ((x - l.a) * l.ir).min((l.d - x) * l.ifl).min(1.0).max(0.0);
+                    let m = l.h * ((x - l.a) * l.ir).min((l.d - x) * l.ifl).clamp(0.0, 1.0);
                     mu[t] = m;
                     active[k] = (t as u32, m);
                     k += (m > 0.0) as usize;
@@ -301,7 +301,7 @@ impl Engine {
     #[inline(always)]
     fn fire(&self, rule: usize, antecedent: f64, s: &mut Scratch) {
         let degree = self.weights[rule] * antecedent;
-        if !(degree > 0.0) {
+        if degree.is_nan() || degree <= 0.0 {
             return;
         }
         let (a, b) = (self.cons_start[rule] as usize, self.cons_start[rule + 1] as usize);
@@ -321,7 +321,7 @@ impl Engine {
     fn activate_table(&self, s: &mut Scratch) {
         let table = self.table.as_ref().unwrap();
         let n = self.n_inputs();
-        if s.n_active.iter().any(|&k| k == 0) {
+        if s.n_active.contains(&0) {
             return;
         }
         s.odo.iter_mut().for_each(|c| *c = 0);
@@ -409,7 +409,11 @@ impl Engine {
             Defuzz::Midpoint(n) | Defuzz::Discrete(n) => {
                 let midpoint = matches!(var.defuzz, Defuzz::Midpoint(_));
                 let sums = |mu: &dyn Fn(f64) -> f64| {
-                    if midpoint { defuzz::midpoint_sums(lo, hi, n, mu) } else { defuzz::discrete_sums(lo, hi, n, mu) }
+                    if midpoint {
+                        defuzz::midpoint_sums(lo, hi, n, mu)
+                    } else {
+                        defuzz::discrete_sums(lo, hi, n, mu)
+                    }
                 };
                 if max_agg {
                     s.terms_on.clear();

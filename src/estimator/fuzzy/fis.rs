@@ -49,7 +49,15 @@ struct VarBuild {
 
 impl VarBuild {
     fn new(line: usize) -> Self {
-        VarBuild { name: None, range: None, terms: Vec::new(), lock_range: false, default: f64::NAN, hold: false, line }
+        VarBuild {
+            name: None,
+            range: None,
+            terms: Vec::new(),
+            lock_range: false,
+            default: f64::NAN,
+            hold: false,
+            line,
+        }
     }
 }
 
@@ -100,7 +108,9 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
             let Some(head) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) else {
                 return Err(err(ln, line, format!("malformed section header `{line}`")));
             };
-            let number = |prefix: &str| head.strip_prefix(prefix).and_then(|n| n.parse::<usize>().ok()).filter(|&n| n >= 1);
+            let number = |prefix: &str| {
+                head.strip_prefix(prefix).and_then(|n| n.parse::<usize>().ok()).filter(|&n| n >= 1)
+            };
             sec = if head == "System" {
                 Sec::System
             } else if head == "Rules" {
@@ -160,21 +170,39 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                     conj = match unquote(value).as_str() {
                         "min" => TNorm::Min,
                         "prod" => TNorm::Prod,
-                        m => return Err(err(ln, key, format!("AndMethod `{m}` is not supported (min, prod)"))),
+                        m => {
+                            return Err(err(
+                                ln,
+                                key,
+                                format!("AndMethod `{m}` is not supported (min, prod)"),
+                            ));
+                        }
                     }
                 }
                 "OrMethod" => {
                     disj = match unquote(value).as_str() {
                         "max" => SNorm::Max,
                         "probor" => SNorm::Probor,
-                        m => return Err(err(ln, key, format!("OrMethod `{m}` is not supported (max, probor)"))),
+                        m => {
+                            return Err(err(
+                                ln,
+                                key,
+                                format!("OrMethod `{m}` is not supported (max, probor)"),
+                            ));
+                        }
                     }
                 }
                 "ImpMethod" => {
                     imp = match unquote(value).as_str() {
                         "min" => TNorm::Min,
                         "prod" => TNorm::Prod,
-                        m => return Err(err(ln, key, format!("ImpMethod `{m}` is not supported (min, prod)"))),
+                        m => {
+                            return Err(err(
+                                ln,
+                                key,
+                                format!("ImpMethod `{m}` is not supported (min, prod)"),
+                            ));
+                        }
                     }
                 }
                 "AggMethod" => {
@@ -182,13 +210,23 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                         "max" => SNorm::Max,
                         "probor" => SNorm::Probor,
                         "sum" => SNorm::Sum,
-                        m => return Err(err(ln, key, format!("AggMethod `{m}` is not supported (max, probor, sum)"))),
+                        m => {
+                            return Err(err(
+                                ln,
+                                key,
+                                format!("AggMethod `{m}` is not supported (max, probor, sum)"),
+                            ));
+                        }
                     }
                 }
                 "DefuzzMethod" => {
                     let m = unquote(value);
                     if m != "centroid" {
-                        return Err(err(ln, key, format!("DefuzzMethod `{m}` is not supported (only centroid)")));
+                        return Err(err(
+                            ln,
+                            key,
+                            format!("DefuzzMethod `{m}` is not supported (only centroid)"),
+                        ));
                     }
                 }
                 _ => return Err(err(ln, key, format!("unknown [System] key `{key}`"))),
@@ -238,7 +276,8 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
         list.into_iter()
             .enumerate()
             .map(|(i, v)| {
-                let v = v.ok_or_else(|| InputError::new(file, format!("section [{what}{}] is missing", i + 1)))?;
+                let v =
+                    v.ok_or_else(|| InputError::new(file, format!("section [{what}{}] is missing", i + 1)))?;
                 if v.name.is_none() {
                     return Err(err(v.line, "Name", format!("[{what}{}] has no Name", i + 1)));
                 }
@@ -282,7 +321,8 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
     for v in outputs {
         let (min, max) = v.range.unwrap();
         let terms = terms(v.terms, v.line)?;
-        let defuzz = if terms.iter().all(|t| t.mf.is_piecewise_linear()) { Defuzz::Exact } else { Defuzz::MATLAB };
+        let defuzz =
+            if terms.iter().all(|t| t.mf.is_piecewise_linear()) { Defuzz::Exact } else { Defuzz::MATLAB };
         def.outputs.push(OutputVariable {
             name: v.name.unwrap(),
             min,
@@ -317,7 +357,8 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
 
 /// Reads and parses a `.fis` file.
 pub fn read(path: &Path) -> crate::Result<EngineDef> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
     Ok(parse(&text, path)?)
 }
 
@@ -339,8 +380,10 @@ fn parse_range(v: &str) -> Result<(f64, f64), String> {
 
 /// `'name':'type',[params]`.
 fn parse_mf(v: &str) -> Result<Term, String> {
-    let (name, rest) = v.split_once(':').ok_or_else(|| format!("expected `'name':'type',[params]`, found `{v}`"))?;
-    let (kind, params) = rest.split_once(',').ok_or_else(|| format!("expected `'type',[params]`, found `{rest}`"))?;
+    let (name, rest) =
+        v.split_once(':').ok_or_else(|| format!("expected `'name':'type',[params]`, found `{v}`"))?;
+    let (kind, params) =
+        rest.split_once(',').ok_or_else(|| format!("expected `'type',[params]`, found `{rest}`"))?;
     let (name, kind) = (unquote(name), unquote(kind));
     let p = parse_vector(params)?;
     let mf = match (kind.as_str(), p.as_slice()) {
@@ -361,13 +404,16 @@ fn parse_mf(v: &str) -> Result<Term, String> {
 /// `i1 … iN, o1 … oM (w) : c`; errors return `(keyword, message)`.
 fn parse_rule(text: &str, def: &EngineDef) -> Result<Rule, (String, String)> {
     let e = |kw: &str, m: String| (kw.to_string(), m);
-    let (ante, rest) = text.split_once(',').ok_or_else(|| e("rule", format!("expected `inputs, outputs (w) : c`, found `{text}`")))?;
+    let (ante, rest) = text
+        .split_once(',')
+        .ok_or_else(|| e("rule", format!("expected `inputs, outputs (w) : c`, found `{text}`")))?;
     let (cons, rest) = rest.split_once('(').ok_or_else(|| e("rule", "missing `(weight)`".into()))?;
     let (w, conn) = rest.split_once(')').ok_or_else(|| e("rule", "missing `)`".into()))?;
-    let conn = conn.trim().strip_prefix(':').ok_or_else(|| e("rule", "missing `: connective`".into()))?.trim();
+    let conn =
+        conn.trim().strip_prefix(':').ok_or_else(|| e("rule", "missing `: connective`".into()))?.trim();
     let connective = match parse_num(conn) {
-        Ok(c) if c == 1.0 => Connective::And,
-        Ok(c) if c == 2.0 => Connective::Or,
+        Ok(1.0) => Connective::And,
+        Ok(2.0) => Connective::Or,
         _ => return Err(e("connective", format!("connective `{conn}` must be 1 (and) or 2 (or)"))),
     };
     let weight = parse_num(w).map_err(|m| e("weight", m))?;
@@ -384,7 +430,10 @@ fn parse_rule(text: &str, def: &EngineDef) -> Result<Rule, (String, String)> {
     let index = |x: f64, n: usize, what: &str| -> Result<usize, (String, String)> {
         let k = x.abs();
         if k.fract() != 0.0 {
-            return Err(e("hedge", format!("{what} index {x}: hedges (fractional indices) are not supported")));
+            return Err(e(
+                "hedge",
+                format!("{what} index {x}: hedges (fractional indices) are not supported"),
+            ));
         }
         let k = k as usize;
         if k > n {

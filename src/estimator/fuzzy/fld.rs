@@ -29,8 +29,11 @@ pub fn parse(text: &str, file: &Path) -> Result<Fld, InputError> {
                 if let Some(first) = rows.first()
                     && first.len() != r.len()
                 {
-                    return Err(InputError::new(file, format!("{} values, expected {}", r.len(), first.len()))
-                        .at_line(idx + 1));
+                    return Err(InputError::new(
+                        file,
+                        format!("{} values, expected {}", r.len(), first.len()),
+                    )
+                    .at_line(idx + 1));
                 }
                 rows.push(r);
             }
@@ -44,7 +47,8 @@ pub fn parse(text: &str, file: &Path) -> Result<Fld, InputError> {
 }
 
 pub fn read(path: &Path) -> crate::Result<Fld> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
     Ok(parse(&text, path)?)
 }
 

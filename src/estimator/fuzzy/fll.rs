@@ -139,7 +139,11 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                     } else if let (false, Ok(t)) = (have_implication, parse_tnorm(value, false)) {
                         def.implication = t;
                     } else {
-                        return Err(err(ln, key, format!("activation `{value}` is not supported (only General)")));
+                        return Err(err(
+                            ln,
+                            key,
+                            format!("activation `{value}` is not supported (only General)"),
+                        ));
                     }
                 }
                 "rule" => rule_lines.push((ln, value.to_string())),
@@ -149,7 +153,9 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
     }
     for (i, v) in def.inputs.iter().enumerate() {
         if v.min.is_nan() {
-            return Err(InputError::new(file, format!("input `{}` (#{}) has no range", v.name, i + 1)).field("range"));
+            return Err(
+                InputError::new(file, format!("input `{}` (#{}) has no range", v.name, i + 1)).field("range")
+            );
         }
     }
     for v in &def.outputs {
@@ -166,7 +172,8 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
 
 /// Reads and parses an `.fll` file.
 pub fn read(path: &Path) -> crate::Result<EngineDef> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
     Ok(parse(&text, path)?)
 }
 

@@ -238,7 +238,9 @@ impl EngineDef {
                     }
                 }
                 Defuzz::Midpoint(n) if n < 1 => return Err(format!("output `{}`: resolution 0", v.name)),
-                Defuzz::Discrete(n) if n < 2 => return Err(format!("output `{}`: discrete needs ≥ 2 points", v.name)),
+                Defuzz::Discrete(n) if n < 2 => {
+                    return Err(format!("output `{}`: discrete needs ≥ 2 points", v.name));
+                }
                 _ => {}
             }
             if v.default.is_infinite() {
@@ -262,7 +264,8 @@ impl EngineDef {
                 return Err(format!("rule {n}: weight {} must be finite and ≥ 0", rule.weight));
             }
             for p in &rule.antecedent {
-                let v = self.inputs.get(p.input).ok_or_else(|| format!("rule {n}: input {} missing", p.input))?;
+                let v =
+                    self.inputs.get(p.input).ok_or_else(|| format!("rule {n}: input {} missing", p.input))?;
                 if p.term >= v.terms.len() {
                     return Err(format!("rule {n}: input `{}` has no term {}", v.name, p.term + 1));
                 }

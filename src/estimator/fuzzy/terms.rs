@@ -131,11 +131,7 @@ pub fn uniform_partition(prefix: &str, n: usize, lo: f64, hi: f64) -> Vec<Term> 
     let step = (hi - lo) / (n - 1) as f64;
     // Centres computed from the ends (not by accumulation) so both ends are exact.
     let centre = |j: isize| {
-        if j == (n - 1) as isize {
-            hi
-        } else {
-            lo + j as f64 * step
-        }
+        if j == (n - 1) as isize { hi } else { lo + j as f64 * step }
     };
     (0..n as isize)
         .map(|j| {
