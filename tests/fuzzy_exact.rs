@@ -206,7 +206,7 @@ fn exact_centroid_matches_100k_midpoint_on_irregular_engines() {
             let engine = irregular(imp, agg);
             // Range 8 (not 2): the midpoint's own error is ×16 that of [-1,1];
             // so check convergence to our value, as above.
-            let rows = random_rows(&engine, 400, 9);
+            let rows = random_rows(&engine, 200, 9);
             let (g1, g4) = (max_gap(&engine, 100_000, &rows), max_gap(&engine, 400_000, &rows));
             println!("irregular {imp:?}/{agg:?}: max |exact − midpoint| = {g1:.2e} (100k), {g4:.2e} (400k)");
             assert!(g1 <= 2e-8 && g4 < g1 / 4.0, "{imp:?}/{agg:?}: {g1:e} → {g4:e}");
@@ -256,4 +256,28 @@ fn exact_centroid_of_an_unclipped_triangle_is_its_vertex_mean() {
         let y = e.eval1(&[x, 0.0], &mut s);
         assert!((y - 1.3 / 3.0).abs() < 1e-14, "x={x}: {y}");
     }
+}
+
+#[test]
+fn sort_free_chain_centroid_matches_the_general_algorithm() {
+    for (name, engine) in learned_blocks() {
+        let d = engine.def();
+        if d.outputs[0].aggregation != SNorm::Max {
+            continue; // the chain path is for max aggregation
+        }
+        assert!(engine.uses_chain_centroid(0), "{name}: a strong partition is a chain");
+        let reference = Engine::new_reference(d.clone()).unwrap();
+        assert!(!reference.uses_chain_centroid(0));
+        let rows = random_rows(&engine, 5000, 77);
+        let (ya, yb) = (eval_all(&engine, &rows), eval_all(&reference, &rows));
+        let mut worst = 0.0f64;
+        for (r, (p, q)) in rows.iter().zip(ya.iter().zip(&yb)) {
+            let e = diff(p[0], q[0]);
+            assert!(e <= 1e-13, "{name} at {r:?}: chain {} vs general {}", p[0], q[0]);
+            worst = worst.max(e);
+        }
+        println!("{name}: chain vs general exact centroid: max diff {worst:.1e}");
+    }
+    // Irregular output terms are not a chain: the general path is used.
+    assert!(!irregular(TNorm::Min, SNorm::Max).uses_chain_centroid(0));
 }

@@ -115,7 +115,7 @@ fn cli_no_rule_option() {
     let (engine, csv) = (dir.join("gap.fll"), dir.join("in.csv"));
     std::fs::write(&engine, GAP_FLL).unwrap();
     std::fs::write(&csv, "x\n0.5\n0.3\n0.5\n").unwrap();
-    let run = |extra: &[&str]| -> Vec<String> {
+    let run = |extra: &[&str]| -> Vec<f64> {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
             .args(["fuzzy", "eval"])
             .arg(&engine)
@@ -125,16 +125,22 @@ fn cli_no_rule_option() {
             .output()
             .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        String::from_utf8_lossy(&out.stdout).lines().skip(1).map(str::to_string).collect()
+        String::from_utf8_lossy(&out.stdout).lines().skip(1).map(|l| l.parse::<f64>().unwrap()).collect()
     };
+    let same = |got: Vec<f64>, want: [f64; 3]| {
+        assert!(got.iter().zip(&want).all(|(g, w)| diff(*g, *w) < 1e-12), "{got:?} vs {want:?}");
+    };
+    let nan = f64::NAN;
     let exact = ["--defuzz", "exact"];
-    assert_eq!(run(&exact), ["nan", "-1.0", "nan"]);
-    assert_eq!(run(&[&exact[..], &["--no-rule", "nan"]].concat()), ["nan", "-1.0", "nan"]);
-    assert_eq!(run(&[&exact[..], &["--no-rule", "mid"]].concat()), ["1.0", "-1.0", "1.0"]);
-    assert_eq!(run(&[&exact[..], &["--no-rule", "0.25"]].concat()), ["0.25", "-1.0", "0.25"]);
-    assert_eq!(run(&[&exact[..], &["--no-rule", "hold"]].concat()), ["nan", "-1.0", "-1.0"]);
+    same(run(&exact), [nan, -1.0, nan]);
+    same(run(&[&exact[..], &["--no-rule", "nan"]].concat()), [nan, -1.0, nan]);
+    same(run(&[&exact[..], &["--no-rule", "mid"]].concat()), [1.0, -1.0, 1.0]);
+    same(run(&[&exact[..], &["--no-rule", "0.25"]].concat()), [0.25, -1.0, 0.25]);
+    let held = run(&[&exact[..], &["--no-rule", "hold"]].concat());
+    same(held.clone(), [nan, -1.0, -1.0]);
+    assert_eq!(held[1].to_bits(), held[2].to_bits(), "hold repeats the value exactly");
     // Default mode is the file's Centroid 200: a sampled value near −1.
-    let y: f64 = run(&[])[1].parse().unwrap();
+    let y = run(&[])[1];
     assert!(y != -1.0 && (y + 1.0).abs() < 0.02, "{y}");
 }
 

@@ -239,3 +239,136 @@ mod tests {
         assert!((m / a - 1.0).abs() < 1e-15);
     }
 }
+
+/// True when the (piecewise-linear) terms form a *chain*: ordered, only
+/// neighbours overlap, and on each overlap the left term is non-increasing
+/// and the right one non-decreasing (strong triangular partitions are
+/// chains). Then at most two implied terms are non-zero at any point and they
+/// cross at most once, which `chain_integrals` exploits.
+pub(crate) fn is_chain(tz: &[[f64; 4]]) -> bool {
+    tz.windows(2).all(|w| w[0][0] <= w[1][0] && w[1][0] >= w[0][2] && w[0][3] <= w[1][1])
+        && tz.windows(3).all(|w| w[0][3] <= w[2][0])
+}
+
+/// An output term prepared for `chain_integrals` (reciprocal side widths
+/// precomputed: ∞ for vertical sides, which never lie inside an overlap).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct ChainTerm {
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+    pub d: f64,
+    pub h: f64,
+    pub inv_h: f64,
+    pub ir: f64,
+    pub ifl: f64,
+}
+
+impl ChainTerm {
+    pub fn new([a, b, c, d]: [f64; 4], h: f64) -> ChainTerm {
+        ChainTerm { a, b, c, d, h, inv_h: 1.0 / h, ir: 1.0 / (b - a), ifl: 1.0 / (d - c) }
+    }
+
+    /// (top, rise slope, fall slope magnitude, x1, x2) of the implied term.
+    #[inline(always)]
+    fn implied(&self, alpha: f64, imp: TNorm) -> (f64, f64, f64, f64, f64) {
+        match imp {
+            TNorm::Min => {
+                let top = alpha.min(self.h);
+                let r = top * self.inv_h;
+                (
+                    top,
+                    self.h * self.ir,
+                    self.h * self.ifl,
+                    self.a + r * (self.b - self.a),
+                    self.d - r * (self.d - self.c),
+                )
+            }
+            TNorm::Prod => {
+                let top = alpha * self.h;
+                (top, top * self.ir, top * self.ifl, self.b, self.c)
+            }
+        }
+    }
+}
+
+/// Area and moment of `y = m·x + q` on `[u, v] ∩ [lo, hi]`.
+#[inline(always)]
+fn line_seg(u: f64, v: f64, m: f64, q: f64, lo: f64, hi: f64) -> (f64, f64) {
+    let (u, v) = (u.max(lo), v.min(hi));
+    if v <= u {
+        return (0.0, 0.0);
+    }
+    let (yu, yv) = (m * u + q, m * v + q);
+    let h = v - u;
+    (h * (yu + yv) * 0.5, h * (u * (2.0 * yu + yv) + v * (yu + 2.0 * yv)) * (1.0 / 6.0))
+}
+
+/// Area and moment of the trapezoid-shaped polygon rising from (a, 0) with
+/// slope `sr` to (x1, top), flat to (x2, top), falling with slope −`sf` to
+/// (d, 0), clipped to `[lo, hi]`.
+#[inline(always)]
+fn shape([a, x1, x2, d]: [f64; 4], top: f64, [sr, sf]: [f64; 2], lo: f64, hi: f64) -> (f64, f64) {
+    let (mut ar, mut mo) = (0.0, 0.0);
+    if x1 > a {
+        let (p, q) = line_seg(a, x1, sr, -sr * a, lo, hi);
+        ar += p;
+        mo += q;
+    }
+    if x2 > x1 {
+        let (p, q) = line_seg(x1, x2, 0.0, top, lo, hi);
+        ar += p;
+        mo += q;
+    }
+    if d > x2 {
+        let (p, q) = line_seg(x2, d, -sf, sf * d, lo, hi);
+        ar += p;
+        mo += q;
+    }
+    (ar, mo)
+}
+
+/// Exact area and moment of `max_k implication(α_k, T_k)` over `[lo, hi]`
+/// for a chain of terms (max aggregation), in closed form and without
+/// sorting: with at most two terms non-zero anywhere,
+/// `∫max = Σ∫f_k − Σ∫min(f_k−1, f_k)`, and on an overlap the minimum of the
+/// left term's fall and the right term's rise, capped by the lower top, is
+/// itself a triangle or trapezoid.
+pub(crate) fn chain_integrals(
+    lo: f64,
+    hi: f64,
+    terms: &[ChainTerm],
+    alpha: &[f64],
+    imp: TNorm,
+) -> (f64, f64) {
+    let (mut area, mut moment) = (0.0, 0.0);
+    // (top, fall slope, d) of the previous term if it fired.
+    let mut prev: Option<(f64, f64, f64)> = None;
+    for (t, &al) in terms.iter().zip(alpha) {
+        if al <= 0.0 {
+            prev = None;
+            continue;
+        }
+        let (top, sr, sf, x1, x2) = t.implied(al, imp);
+        let (p, q) = shape([t.a, x1, x2, t.d], top, [sr, sf], lo, hi);
+        area += p;
+        moment += q;
+        if let Some((top_j, sf_j, d_j)) = prev
+            && d_j > t.a
+        {
+            // Tent min(rise_k, fall_j) from (a_k, 0) to (d_j, 0), capped at cap.
+            let cap = top.min(top_j);
+            let xc = (sr * t.a + sf_j * d_j) / (sr + sf_j);
+            let yc = sr * (xc - t.a);
+            let (p, q) = if yc <= cap {
+                shape([t.a, xc, xc, d_j], yc, [sr, sf_j], lo, hi)
+            } else {
+                shape([t.a, t.a + cap / sr, d_j - cap / sf_j, d_j], cap, [sr, sf_j], lo, hi)
+            };
+            area -= p;
+            moment -= q;
+        }
+        prev = Some((top, sf, t.d));
+    }
+    (area, moment)
+}

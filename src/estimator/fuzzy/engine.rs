@@ -50,6 +50,35 @@ impl Lin {
     }
 }
 
+/// Centres of a strong triangular partition (`a_k = b_k−1`, `c_k = b_k+1`).
+#[derive(Debug, Clone)]
+struct Strong {
+    centres: Vec<f64>,
+    /// (n − 1) / (b_last − b_0): first guess of the interval index.
+    inv_step: f64,
+}
+
+impl Strong {
+    fn of(terms: &[super::terms::Term]) -> Option<Strong> {
+        let tri: Vec<[f64; 3]> = terms
+            .iter()
+            .map(|t| match t.mf {
+                super::terms::Mf::Triangle { a, b, c } if t.height == 1.0 => Some([a, b, c]),
+                _ => None,
+            })
+            .collect::<Option<_>>()?;
+        let n = tri.len();
+        let strong = n >= 2
+            && (1..n).all(|k| {
+                tri[k][1] > tri[k - 1][1] && tri[k][0] == tri[k - 1][1] && tri[k - 1][2] == tri[k][1]
+            });
+        strong.then(|| Strong {
+            centres: tri.iter().map(|t| t[1]).collect(),
+            inv_step: (n - 1) as f64 / (tri[n - 1][1] - tri[0][1]),
+        })
+    }
+}
+
 /// One consequent of a rule, resolved for the hot path.
 #[derive(Debug, Clone, Copy)]
 struct Cons {
@@ -83,8 +112,15 @@ pub struct Engine {
     out_off: Vec<usize>,
     /// Per input whose terms are all piecewise linear: their fast form.
     in_lin: Vec<Option<Vec<Lin>>>,
+    /// Per input whose terms form a strong triangular partition: its centres.
+    in_strong: Vec<Option<Strong>>,
     /// Per output term: its trapezoid (if piecewise linear).
     out_tz: Vec<Option<[f64; 4]>>,
+    /// The same, prepared for the chain centroid (default for curved terms).
+    out_chain_terms: Vec<defuzz::ChainTerm>,
+    /// Per output: its terms form a chain (`defuzz::is_chain`): the exact
+    /// centroid takes the sort-free path.
+    out_chain: Vec<bool>,
     /// Rule weights and flattened consequents (hot-path copies of `def.rules`).
     weights: Vec<f64>,
     cons_start: Vec<u32>,
@@ -103,7 +139,10 @@ pub struct Scratch {
     /// Per input: its non-zero `(term, μ)` (table path), flattened with `in_off`.
     active: Vec<(u32, f64)>,
     n_active: Vec<usize>,
-    odo: Vec<usize>,
+    /// Table walk state per level: position, partial cell index, partial degree.
+    idx: Vec<usize>,
+    pcell: Vec<usize>,
+    pdeg: Vec<f64>,
     /// Max aggregation: per output term, the aggregated firing degree.
     alpha: Vec<f64>,
     /// Non-max aggregation: every fired `(output, term, degree)`, in rule order.
@@ -132,8 +171,26 @@ impl Engine {
         for v in &def.outputs {
             out_off.push(out_off.last().unwrap() + v.terms.len());
         }
-        let out_tz = def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
+        let out_tz: Vec<Option<[f64; 4]>> =
+            def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
+        let out_tz_lin: Vec<[f64; 4]> = out_tz.iter().map(|t| t.unwrap_or([0.0; 4])).collect();
+        let out_chain_terms = def
+            .outputs
+            .iter()
+            .flat_map(|v| {
+                v.terms.iter().map(|t| {
+                    t.as_trapezoid().map(|z| defuzz::ChainTerm::new(z, t.height)).unwrap_or_default()
+                })
+            })
+            .collect();
+        let out_chain = (0..def.outputs.len())
+            .map(|o| {
+                out_tz[out_off[o]..out_off[o + 1]].iter().all(|t| t.is_some())
+                    && defuzz::is_chain(&out_tz_lin[out_off[o]..out_off[o + 1]])
+            })
+            .collect();
         let table = build_table(&def);
+        let in_strong = def.inputs.iter().map(|v| Strong::of(&v.terms)).collect();
         let in_lin =
             def.inputs.iter().map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>()).collect();
         let n_consequents = def.rules.iter().map(|r| r.consequent.len()).sum();
@@ -153,7 +210,21 @@ impl Engine {
             }
             cons_start.push(cons.len() as u32);
         }
-        Ok(Engine { def, table, in_lin, in_off, out_off, out_tz, weights, cons_start, cons, n_consequents })
+        Ok(Engine {
+            def,
+            table,
+            in_lin,
+            in_strong,
+            in_off,
+            out_off,
+            out_tz,
+            out_chain_terms,
+            out_chain,
+            weights,
+            cons_start,
+            cons,
+            n_consequents,
+        })
     }
 
     /// Like `new` but always scanning every rule (reference for the table
@@ -162,6 +233,19 @@ impl Engine {
         let mut e = Engine::new(def)?;
         e.table = None;
         Ok(e)
+    }
+
+    /// The reference implementation: rule scan and the general exact
+    /// centroid (sorted breakpoints), none of the fast paths.
+    pub fn new_reference(def: EngineDef) -> Result<Engine, InvalidEngine> {
+        let mut e = Engine::new_scan(def)?;
+        e.out_chain.iter_mut().for_each(|c| *c = false);
+        Ok(e)
+    }
+
+    /// True when output `o`'s exact centroid takes the sort-free chain path.
+    pub fn uses_chain_centroid(&self, o: usize) -> bool {
+        self.out_chain[o]
     }
 
     pub fn def(&self) -> &EngineDef {
@@ -215,7 +299,9 @@ impl Engine {
             mu: vec![0.0; n_in_terms],
             active: vec![(0, 0.0); n_in_terms],
             n_active: vec![0; self.n_inputs()],
-            odo: vec![0; self.n_inputs()],
+            idx: vec![0; self.n_inputs()],
+            pcell: vec![0; self.n_inputs()],
+            pdeg: vec![0.0; self.n_inputs()],
             alpha: vec![0.0; n_out_terms],
             contrib: Vec::with_capacity(contrib),
             terms_on: Vec::with_capacity(max_out_terms),
@@ -276,6 +362,26 @@ impl Engine {
             if x.is_nan() {
                 // A NaN input belongs to no term: its rules cannot fire.
                 mu.iter_mut().for_each(|m| *m = 0.0);
+            } else if let (Some(sp), Some(lin), true) =
+                (&self.in_strong[i], &self.in_lin[i], self.table.is_some())
+            {
+                // Strong triangular partition (table path: `mu` unused): only
+                // the two terms around x can be non-zero; same formula as
+                // below, so the degrees are bit-identical.
+                let last = sp.centres.len() - 2;
+                let mut j = (((x - sp.centres[0]) * sp.inv_step).max(0.0) as usize).min(last);
+                while j > 0 && x < sp.centres[j] {
+                    j -= 1;
+                }
+                while j < last && x > sp.centres[j + 1] {
+                    j += 1;
+                }
+                for t in [j, j + 1] {
+                    let l = &lin[t];
+                    let m = l.h * ((x - l.a) * l.ir).min((l.d - x) * l.ifl).clamp(0.0, 1.0);
+                    active[k] = (t as u32, m);
+                    k += (m > 0.0) as usize;
+                }
             } else if let Some(lin) = &self.in_lin[i] {
                 // Branch-free: unpredictable vertex tests dominated the cost.
                 // The inner `min` drops the NaN of 0·∞ at a vertical side.
@@ -324,34 +430,39 @@ impl Engine {
         if s.n_active.contains(&0) {
             return;
         }
-        s.odo.iter_mut().for_each(|c| *c = 0);
+        // Iterative depth-first walk over the inputs' active terms; the
+        // prefix's partial cell index and conjunction are kept per level so
+        // each leaf costs one step (no recursion, no per-leaf re-reduction).
         let conj = self.def.conjunction;
+        let mut level = 0;
+        s.idx[0] = 0;
         loop {
-            let mut cell = 0;
-            let mut degree = 1.0f64;
-            for i in 0..n {
-                let (t, m) = s.active[self.in_off[i] + s.odo[i]];
-                cell += t as usize * table.strides[i];
-                degree = if i == 0 { m } else { conj.apply(degree, m) };
-            }
-            let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
-            s.rules_visited += (b - a) as u64;
-            for k in a..b {
-                let r = table.rules[k] as usize;
-                self.fire(r, degree, s);
-            }
-            // Odometer over the active terms of each input.
-            let mut i = 0;
-            loop {
-                s.odo[i] += 1;
-                if s.odo[i] < s.n_active[i] {
-                    break;
-                }
-                s.odo[i] = 0;
-                i += 1;
-                if i == n {
+            if s.idx[level] == s.n_active[level] {
+                if level == 0 {
                     return;
                 }
+                level -= 1;
+                s.idx[level] += 1;
+                continue;
+            }
+            let (t, m) = s.active[self.in_off[level] + s.idx[level]];
+            let (cell, degree) = if level == 0 {
+                (t as usize * table.strides[0], m)
+            } else {
+                (s.pcell[level - 1] + t as usize * table.strides[level], conj.apply(s.pdeg[level - 1], m))
+            };
+            if level + 1 == n {
+                let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
+                s.rules_visited += (b - a) as u64;
+                for &r in &table.rules[a..b] {
+                    self.fire(r as usize, degree, s);
+                }
+                s.idx[level] += 1;
+            } else {
+                s.pcell[level] = cell;
+                s.pdeg[level] = degree;
+                level += 1;
+                s.idx[level] = 0;
             }
         }
     }
@@ -386,6 +497,16 @@ impl Engine {
         let (lo, hi) = (var.min, var.max);
         let max_agg = var.aggregation == SNorm::Max;
         let (area, moment) = match var.defuzz {
+            Defuzz::Exact if max_agg && self.out_chain[o] => {
+                let n = var.terms.len();
+                defuzz::chain_integrals(
+                    lo,
+                    hi,
+                    &self.out_chain_terms[off..off + n],
+                    &s.alpha[off..off + n],
+                    imp,
+                )
+            }
             Defuzz::Exact => {
                 s.pieces.clear();
                 if max_agg {

@@ -16,7 +16,15 @@ impl TNorm {
     #[inline]
     pub fn apply(self, a: f64, b: f64) -> f64 {
         match self {
-            TNorm::Min => a.min(b),
+            // Degrees are never NaN here (NaN inputs fire nothing), so a plain
+            // select (one `minsd`) replaces `f64::min`'s NaN handling.
+            TNorm::Min => {
+                if b < a {
+                    b
+                } else {
+                    a
+                }
+            }
             TNorm::Prod => a * b,
         }
     }
@@ -37,7 +45,13 @@ impl SNorm {
     #[inline]
     pub fn apply(self, a: f64, b: f64) -> f64 {
         match self {
-            SNorm::Max => a.max(b),
+            SNorm::Max => {
+                if b > a {
+                    b
+                } else {
+                    a
+                }
+            }
             SNorm::Probor => a + b - a * b,
             SNorm::Sum => a + b,
         }
