@@ -190,6 +190,10 @@ impl Engine {
             })
             .collect();
         let table = build_table(&def);
+        if def.outputs.iter().any(|o| o.aggregation == SNorm::Probor) {
+            // Build the Gauss–Legendre table now, not on the first inference.
+            defuzz::gauss_legendre(1);
+        }
         let in_strong = def.inputs.iter().map(|v| Strong::of(&v.terms)).collect();
         let in_lin =
             def.inputs.iter().map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>()).collect();
