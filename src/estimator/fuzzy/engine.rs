@@ -153,6 +153,8 @@ pub struct Scratch {
     pts: Vec<f64>,
     lines: Vec<(f64, f64)>,
     prev: Vec<f64>,
+    /// Output buffer of `eval1`.
+    out: Vec<f64>,
     /// How many output values fell back to the no-rule policy (diagnostic).
     pub no_rule_count: u64,
     /// How many rules were evaluated, over all calls (diagnostic: the table
@@ -313,6 +315,7 @@ impl Engine {
             pts: Vec::with_capacity(2 + 2 * max_pieces + crossings),
             lines: Vec::with_capacity(max_pieces),
             prev: self.def.outputs.iter().map(|o| o.default).collect(),
+            out: vec![0.0; self.n_outputs()],
             no_rule_count: 0,
             rules_visited: 0,
         }
@@ -342,17 +345,14 @@ impl Engine {
         &s.alpha[self.out_off[output]..self.out_off[output + 1]]
     }
 
-    /// Single-output convenience (output 0).
+    /// Convenience: evaluates and returns output 0 (no allocation: the
+    /// output buffer lives in the scratch).
     pub fn eval1(&self, inputs: &[f64], s: &mut Scratch) -> f64 {
-        let mut out = [0.0];
-        if self.n_outputs() == 1 {
-            self.eval(inputs, s, &mut out);
-            out[0]
-        } else {
-            let mut all = vec![0.0; self.n_outputs()];
-            self.eval(inputs, s, &mut all);
-            all[0]
-        }
+        let mut out = std::mem::take(&mut s.out);
+        self.eval(inputs, s, &mut out);
+        let y = out[0];
+        s.out = out;
+        y
     }
 
     fn fuzzify(&self, inputs: &[f64], s: &mut Scratch) {
