@@ -199,8 +199,8 @@ pub fn wang_mendel_columns(
             |c: usize| -> Vec<usize> { (0..n).map(|i| (c / strides[i]) % settings.input_terms[i]).collect() };
         let learned_coords: Vec<(Vec<usize>, usize)> =
             learned.iter().map(|&c| (coords(c), conseq[c].unwrap())).collect();
-        for c in 0..cells {
-            if conseq[c].is_some() {
+        for (c, slot) in conseq.iter_mut().enumerate() {
+            if slot.is_some() {
                 continue;
             }
             let here = coords(c);
@@ -216,7 +216,7 @@ pub fn wang_mendel_columns(
             }
             // Rounded mean, half-way cases to the lower term (integer arithmetic).
             let t = (2 * sum + count - 1) / (2 * count);
-            conseq[c] = Some(t);
+            *slot = Some(t);
             filled += 1;
         }
     }

@@ -13,6 +13,10 @@
 use super::defuzz::{self, Piece};
 use super::model::{Connective, Defuzz, EngineDef, NoRule, SNorm};
 
+/// fuzzylite's `macheps`: its rules fire only when `degree ≥ 1e-6`
+/// (`Rule::trigger` uses the tolerant `Op::isGt(degree, 0)`).
+pub const FUZZYLITE_MACHEPS: f64 = 1e-6;
+
 /// Largest dense rule table (cells); bigger grids use the scan path.
 const MAX_TABLE_CELLS: usize = 1 << 22;
 
@@ -25,6 +29,68 @@ impl From<InvalidEngine> for crate::Error {
     fn from(e: InvalidEngine) -> Self {
         crate::Error::Other(e.to_string())
     }
+}
+
+/// A trapezoid as `h · clamp(min((x−a)/(b−a), (d−x)/(d−c)), 0, 1)` with
+/// precomputed reciprocal slopes (∞ for vertical sides: then `0·∞ = NaN` at
+/// the vertex is discarded by `min`, giving the correct 1).
+#[derive(Debug, Clone, Copy)]
+struct Lin {
+    a: f64,
+    d: f64,
+    ir: f64,
+    ifl: f64,
+    h: f64,
+}
+
+impl Lin {
+    fn of(t: &super::terms::Term) -> Option<Lin> {
+        let [a, b, c, d] = t.as_trapezoid()?;
+        Some(Lin { a, d, ir: 1.0 / (b - a), ifl: 1.0 / (d - c), h: t.height })
+    }
+}
+
+/// Centres of a strong triangular partition (`a_k = b_k−1`, `c_k = b_k+1`).
+#[derive(Debug, Clone)]
+struct Strong {
+    centres: Vec<f64>,
+    /// (n − 1) / (b_last − b_0): first guess of the interval index.
+    inv_step: f64,
+}
+
+impl Strong {
+    fn of(terms: &[super::terms::Term]) -> Option<Strong> {
+        let tri: Vec<[f64; 3]> = terms
+            .iter()
+            .map(|t| match t.mf {
+                super::terms::Mf::Triangle { a, b, c } if t.height == 1.0 => Some([a, b, c]),
+                _ => None,
+            })
+            .collect::<Option<_>>()?;
+        let n = tri.len();
+        let strong = n >= 2
+            && (1..n).all(|k| {
+                tri[k][1] > tri[k - 1][1] && tri[k][0] == tri[k - 1][1] && tri[k - 1][2] == tri[k][1]
+            });
+        strong.then(|| Strong {
+            centres: tri.iter().map(|t| t[1]).collect(),
+            inv_step: (n - 1) as f64 / (tri[n - 1][1] - tri[0][1]),
+        })
+    }
+}
+
+/// One consequent of a rule, resolved for the hot path.
+#[derive(Debug, Clone, Copy)]
+struct Cons {
+    out: u32,
+    term: u32,
+    /// Index into the flattened per-output-term degrees.
+    slot: u32,
+    /// Max aggregation (merge by term) rather than keeping each contribution.
+    max: bool,
+    /// Degrees below this do not fire: fuzzylite's 1e-6 tolerance in midpoint
+    /// mode, 0 otherwise.
+    fire_min: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -44,8 +110,21 @@ pub struct Engine {
     /// Offsets of each input's / output's terms in the flattened arrays.
     in_off: Vec<usize>,
     out_off: Vec<usize>,
+    /// Per input whose terms are all piecewise linear: their fast form.
+    in_lin: Vec<Option<Vec<Lin>>>,
+    /// Per input whose terms form a strong triangular partition: its centres.
+    in_strong: Vec<Option<Strong>>,
     /// Per output term: its trapezoid (if piecewise linear).
     out_tz: Vec<Option<[f64; 4]>>,
+    /// The same, prepared for the chain centroid (default for curved terms).
+    out_chain_terms: Vec<defuzz::ChainTerm>,
+    /// Per output: its terms form a chain (`defuzz::is_chain`): the exact
+    /// centroid takes the sort-free path.
+    out_chain: Vec<bool>,
+    /// Rule weights and flattened consequents (hot-path copies of `def.rules`).
+    weights: Vec<f64>,
+    cons_start: Vec<u32>,
+    cons: Vec<Cons>,
     /// Rule consequents in total (bound on kept contributions, non-max aggregation).
     n_consequents: usize,
 }
@@ -60,7 +139,10 @@ pub struct Scratch {
     /// Per input: its non-zero `(term, μ)` (table path), flattened with `in_off`.
     active: Vec<(u32, f64)>,
     n_active: Vec<usize>,
-    odo: Vec<usize>,
+    /// Table walk state per level: position, partial cell index, partial degree.
+    idx: Vec<usize>,
+    pcell: Vec<usize>,
+    pdeg: Vec<f64>,
     /// Max aggregation: per output term, the aggregated firing degree.
     alpha: Vec<f64>,
     /// Non-max aggregation: every fired `(output, term, degree)`, in rule order.
@@ -71,8 +153,13 @@ pub struct Scratch {
     pts: Vec<f64>,
     lines: Vec<(f64, f64)>,
     prev: Vec<f64>,
+    /// Output buffer of `eval1`.
+    out: Vec<f64>,
     /// How many output values fell back to the no-rule policy (diagnostic).
     pub no_rule_count: u64,
+    /// How many rules were evaluated, over all calls (diagnostic: the table
+    /// path evaluates only the rules of activated cells).
+    pub rules_visited: u64,
 }
 
 impl Engine {
@@ -86,10 +173,85 @@ impl Engine {
         for v in &def.outputs {
             out_off.push(out_off.last().unwrap() + v.terms.len());
         }
-        let out_tz = def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
+        let out_tz: Vec<Option<[f64; 4]>> =
+            def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
+        let out_tz_lin: Vec<[f64; 4]> = out_tz.iter().map(|t| t.unwrap_or([0.0; 4])).collect();
+        let out_chain_terms = def
+            .outputs
+            .iter()
+            .flat_map(|v| {
+                v.terms.iter().map(|t| {
+                    t.as_trapezoid().map(|z| defuzz::ChainTerm::new(z, t.height)).unwrap_or_default()
+                })
+            })
+            .collect();
+        let out_chain = (0..def.outputs.len())
+            .map(|o| {
+                out_tz[out_off[o]..out_off[o + 1]].iter().all(|t| t.is_some())
+                    && defuzz::is_chain(&out_tz_lin[out_off[o]..out_off[o + 1]])
+            })
+            .collect();
         let table = build_table(&def);
+        if def.outputs.iter().any(|o| o.aggregation == SNorm::Probor) {
+            // Build the Gauss–Legendre table now, not on the first inference.
+            defuzz::gauss_legendre(1);
+        }
+        let in_strong = def.inputs.iter().map(|v| Strong::of(&v.terms)).collect();
+        let in_lin =
+            def.inputs.iter().map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>()).collect();
         let n_consequents = def.rules.iter().map(|r| r.consequent.len()).sum();
-        Ok(Engine { def, table, in_off, out_off, out_tz, n_consequents })
+        let weights = def.rules.iter().map(|r| r.weight).collect();
+        let mut cons_start = vec![0u32];
+        let mut cons = Vec::new();
+        for r in &def.rules {
+            for &(o, t) in &r.consequent {
+                let v = &def.outputs[o];
+                cons.push(Cons {
+                    out: o as u32,
+                    term: t as u32,
+                    slot: (out_off[o] + t) as u32,
+                    max: v.aggregation == SNorm::Max,
+                    fire_min: if let Defuzz::Midpoint(_) = v.defuzz { FUZZYLITE_MACHEPS } else { 0.0 },
+                });
+            }
+            cons_start.push(cons.len() as u32);
+        }
+        Ok(Engine {
+            def,
+            table,
+            in_lin,
+            in_strong,
+            in_off,
+            out_off,
+            out_tz,
+            out_chain_terms,
+            out_chain,
+            weights,
+            cons_start,
+            cons,
+            n_consequents,
+        })
+    }
+
+    /// Like `new` but always scanning every rule (reference for the table
+    /// path in tests, and for benchmarking it).
+    pub fn new_scan(def: EngineDef) -> Result<Engine, InvalidEngine> {
+        let mut e = Engine::new(def)?;
+        e.table = None;
+        Ok(e)
+    }
+
+    /// The reference implementation: rule scan and the general exact
+    /// centroid (sorted breakpoints), none of the fast paths.
+    pub fn new_reference(def: EngineDef) -> Result<Engine, InvalidEngine> {
+        let mut e = Engine::new_scan(def)?;
+        e.out_chain.iter_mut().for_each(|c| *c = false);
+        Ok(e)
+    }
+
+    /// True when output `o`'s exact centroid takes the sort-free chain path.
+    pub fn uses_chain_centroid(&self, o: usize) -> bool {
+        self.out_chain[o]
     }
 
     pub fn def(&self) -> &EngineDef {
@@ -143,7 +305,9 @@ impl Engine {
             mu: vec![0.0; n_in_terms],
             active: vec![(0, 0.0); n_in_terms],
             n_active: vec![0; self.n_inputs()],
-            odo: vec![0; self.n_inputs()],
+            idx: vec![0; self.n_inputs()],
+            pcell: vec![0; self.n_inputs()],
+            pdeg: vec![0.0; self.n_inputs()],
             alpha: vec![0.0; n_out_terms],
             contrib: Vec::with_capacity(contrib),
             terms_on: Vec::with_capacity(max_out_terms),
@@ -151,7 +315,9 @@ impl Engine {
             pts: Vec::with_capacity(2 + 2 * max_pieces + crossings),
             lines: Vec::with_capacity(max_pieces),
             prev: self.def.outputs.iter().map(|o| o.default).collect(),
+            out: vec![0.0; self.n_outputs()],
             no_rule_count: 0,
+            rules_visited: 0,
         }
     }
 
@@ -173,17 +339,20 @@ impl Engine {
         }
     }
 
-    /// Single-output convenience (output 0).
+    /// After `eval`: the aggregated firing degree of each term of `output`
+    /// (max-aggregated outputs; zeros otherwise). For diagnostics and tests.
+    pub fn term_degrees<'a>(&self, s: &'a Scratch, output: usize) -> &'a [f64] {
+        &s.alpha[self.out_off[output]..self.out_off[output + 1]]
+    }
+
+    /// Convenience: evaluates and returns output 0 (no allocation: the
+    /// output buffer lives in the scratch).
     pub fn eval1(&self, inputs: &[f64], s: &mut Scratch) -> f64 {
-        let mut out = [0.0];
-        if self.n_outputs() == 1 {
-            self.eval(inputs, s, &mut out);
-            out[0]
-        } else {
-            let mut all = vec![0.0; self.n_outputs()];
-            self.eval(inputs, s, &mut all);
-            all[0]
-        }
+        let mut out = std::mem::take(&mut s.out);
+        self.eval(inputs, s, &mut out);
+        let y = out[0];
+        s.out = out;
+        y
     }
 
     fn fuzzify(&self, inputs: &[f64], s: &mut Scratch) {
@@ -191,30 +360,70 @@ impl Engine {
             let x = if v.lock_range { inputs[i].clamp(v.min, v.max) } else { inputs[i] };
             s.x[i] = x;
             let off = self.in_off[i];
+            let n = v.terms.len();
+            let (mu, active) = (&mut s.mu[off..off + n], &mut s.active[off..off + n]);
             let mut k = 0;
-            for (t, term) in v.terms.iter().enumerate() {
-                let m = term.membership(x);
-                s.mu[off + t] = m;
-                if m > 0.0 {
-                    s.active[off + k] = (t as u32, m);
-                    k += 1;
+            if x.is_nan() {
+                // A NaN input belongs to no term: its rules cannot fire.
+                mu.iter_mut().for_each(|m| *m = 0.0);
+            } else if let (Some(sp), Some(lin), true) =
+                (&self.in_strong[i], &self.in_lin[i], self.table.is_some())
+            {
+                // Strong triangular partition (table path: `mu` unused): only
+                // the two terms around x can be non-zero; same formula as
+                // below, so the degrees are bit-identical.
+                let last = sp.centres.len() - 2;
+                let mut j = (((x - sp.centres[0]) * sp.inv_step).max(0.0) as usize).min(last);
+                while j > 0 && x < sp.centres[j] {
+                    j -= 1;
+                }
+                while j < last && x > sp.centres[j + 1] {
+                    j += 1;
+                }
+                for t in [j, j + 1] {
+                    let l = &lin[t];
+                    let m = l.h * ((x - l.a) * l.ir).min((l.d - x) * l.ifl).clamp(0.0, 1.0);
+                    active[k] = (t as u32, m);
+                    k += (m > 0.0) as usize;
+                }
+            } else if let Some(lin) = &self.in_lin[i] {
+                // Branch-free: unpredictable vertex tests dominated the cost.
+                // The inner `min` drops the NaN of 0·∞ at a vertical side.
+                for (t, l) in lin.iter().enumerate() {
+                    let m = l.h * ((x - l.a) * l.ir).min((l.d - x) * l.ifl).clamp(0.0, 1.0);
+                    mu[t] = m;
+                    active[k] = (t as u32, m);
+                    k += (m > 0.0) as usize;
+                }
+            } else {
+                for (t, term) in v.terms.iter().enumerate() {
+                    let m = term.membership(x);
+                    mu[t] = m;
+                    active[k] = (t as u32, m);
+                    k += (m > 0.0) as usize;
                 }
             }
             s.n_active[i] = k;
         }
     }
 
-    #[inline]
-    fn fire(&self, rule: usize, degree: f64, s: &mut Scratch) {
-        if !(degree > 0.0) {
+    /// Applies rule `rule` fired with antecedent degree `antecedent`.
+    #[inline(always)]
+    fn fire(&self, rule: usize, antecedent: f64, s: &mut Scratch) {
+        let degree = self.weights[rule] * antecedent;
+        if degree.is_nan() || degree <= 0.0 {
             return;
         }
-        for &(o, t) in &self.def.rules[rule].consequent {
-            if self.def.outputs[o].aggregation == SNorm::Max {
-                let a = &mut s.alpha[self.out_off[o] + t];
+        let (a, b) = (self.cons_start[rule] as usize, self.cons_start[rule + 1] as usize);
+        for c in &self.cons[a..b] {
+            if degree < c.fire_min {
+                continue;
+            }
+            if c.max {
+                let a = &mut s.alpha[c.slot as usize];
                 *a = a.max(degree);
             } else {
-                s.contrib.push((o as u32, t as u32, degree));
+                s.contrib.push((c.out, c.term, degree));
             }
         }
     }
@@ -222,41 +431,48 @@ impl Engine {
     fn activate_table(&self, s: &mut Scratch) {
         let table = self.table.as_ref().unwrap();
         let n = self.n_inputs();
-        if s.n_active.iter().any(|&k| k == 0) {
+        if s.n_active.contains(&0) {
             return;
         }
-        s.odo.iter_mut().for_each(|c| *c = 0);
+        // Iterative depth-first walk over the inputs' active terms; the
+        // prefix's partial cell index and conjunction are kept per level so
+        // each leaf costs one step (no recursion, no per-leaf re-reduction).
         let conj = self.def.conjunction;
+        let mut level = 0;
+        s.idx[0] = 0;
         loop {
-            let mut cell = 0;
-            let mut degree = 1.0f64;
-            for i in 0..n {
-                let (t, m) = s.active[self.in_off[i] + s.odo[i]];
-                cell += t as usize * table.strides[i];
-                degree = if i == 0 { m } else { conj.apply(degree, m) };
-            }
-            let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
-            for k in a..b {
-                let r = table.rules[k] as usize;
-                self.fire(r, self.def.rules[r].weight * degree, s);
-            }
-            // Odometer over the active terms of each input.
-            let mut i = 0;
-            loop {
-                s.odo[i] += 1;
-                if s.odo[i] < s.n_active[i] {
-                    break;
-                }
-                s.odo[i] = 0;
-                i += 1;
-                if i == n {
+            if s.idx[level] == s.n_active[level] {
+                if level == 0 {
                     return;
                 }
+                level -= 1;
+                s.idx[level] += 1;
+                continue;
+            }
+            let (t, m) = s.active[self.in_off[level] + s.idx[level]];
+            let (cell, degree) = if level == 0 {
+                (t as usize * table.strides[0], m)
+            } else {
+                (s.pcell[level - 1] + t as usize * table.strides[level], conj.apply(s.pdeg[level - 1], m))
+            };
+            if level + 1 == n {
+                let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
+                s.rules_visited += (b - a) as u64;
+                for &r in &table.rules[a..b] {
+                    self.fire(r as usize, degree, s);
+                }
+                s.idx[level] += 1;
+            } else {
+                s.pcell[level] = cell;
+                s.pdeg[level] = degree;
+                level += 1;
+                s.idx[level] = 0;
             }
         }
     }
 
     fn activate_scan(&self, s: &mut Scratch) {
+        s.rules_visited += self.def.rules.len() as u64;
         for (r, rule) in self.def.rules.iter().enumerate() {
             let mut degree = match rule.connective {
                 Connective::And => 1.0,
@@ -274,7 +490,7 @@ impl Engine {
                     }
                 };
             }
-            self.fire(r, rule.weight * degree, s);
+            self.fire(r, degree, s);
         }
     }
 
@@ -285,6 +501,16 @@ impl Engine {
         let (lo, hi) = (var.min, var.max);
         let max_agg = var.aggregation == SNorm::Max;
         let (area, moment) = match var.defuzz {
+            Defuzz::Exact if max_agg && self.out_chain[o] => {
+                let n = var.terms.len();
+                defuzz::chain_integrals(
+                    lo,
+                    hi,
+                    &self.out_chain_terms[off..off + n],
+                    &s.alpha[off..off + n],
+                    imp,
+                )
+            }
             Defuzz::Exact => {
                 s.pieces.clear();
                 if max_agg {
