@@ -317,7 +317,11 @@ pub fn learn_cascade(
     let mut train: Vec<&RigRow> = Vec::new();
     let mut test: Vec<&RigRow> = Vec::new();
     for (i, r) in usable.iter().enumerate() {
-        if settings.hold_out_every > 0 && i % settings.hold_out_every == 0 { test.push(r) } else { train.push(r) }
+        if settings.hold_out_every > 0 && i % settings.hold_out_every == 0 {
+            test.push(r)
+        } else {
+            train.push(r)
+        }
     }
     let mut blocks: Vec<BlockManifest> = Vec::new();
     let mut defs: Vec<EngineDef> = Vec::new();
@@ -330,13 +334,18 @@ pub fn learn_cascade(
             .iter()
             .map(|&src| match src {
                 Source::Feature(f) => train.iter().map(|r| r.features[f.index()]).collect(),
-                Source::Estimate(q) => estimated[q as usize].clone().unwrap_or_else(|| train.iter().map(|r| truth_of(r, q)).collect()),
+                Source::Estimate(q) => estimated[q as usize]
+                    .clone()
+                    .unwrap_or_else(|| train.iter().map(|r| truth_of(r, q)).collect()),
             })
             .collect();
         let input_ranges: Vec<Range> = raw.iter().map(|c| Range::of(c.iter().copied())).collect();
         let output_range = Range::of(train.iter().map(|r| truth_of(r, def.output)));
-        let cols: Vec<Vec<f64>> =
-            raw.iter().zip(&input_ranges).map(|(c, rg)| c.iter().map(|&v| rg.normalize(v)).collect()).collect();
+        let cols: Vec<Vec<f64>> = raw
+            .iter()
+            .zip(&input_ranges)
+            .map(|(c, rg)| c.iter().map(|&v| rg.normalize(v)).collect())
+            .collect();
         let ys: Vec<f64> = train.iter().map(|r| output_range.normalize(truth_of(r, def.output))).collect();
         let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
         let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -350,7 +359,14 @@ pub fn learn_cascade(
         let mut engine_def = learned.engine.def().clone();
         if settings.tuning_sweeps > 0 {
             let half_width = 2.0 / (settings.output_terms[b] - 1) as f64;
-            engine_def = tune_consequents(&engine_def, &ls.input_terms, half_width, &cols, &ys, settings.tuning_sweeps)?;
+            engine_def = tune_consequents(
+                &engine_def,
+                &ls.input_terms,
+                half_width,
+                &cols,
+                &ys,
+                settings.tuning_sweeps,
+            )?;
         }
         engine_def.name = format!("{}_block", def.output.name());
         // This block's estimates on the training rows feed the next blocks.
@@ -495,8 +511,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         let pressure_bar = model.pressure(wheels[0]) / 1e5;
         let doe = Doe::vehicle(pressure_bar);
         let rows = match &a.rig {
-            Some(path) => rig::from_csv(&path.join(format!("{dir}.csv")))
-                .or_else(|_| rig::from_csv(path))?,
+            Some(path) => rig::from_csv(&path.join(format!("{dir}.csv"))).or_else(|_| rig::from_csv(path))?,
             None => {
                 let settings = RigSettings { seed: a.seed, ..Default::default() };
                 let pb = progress(doe.conditions().len() as u64, &format!("rig, {dir} tire"));
@@ -509,7 +524,8 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
             None => serde_json::to_value(&doe).unwrap_or_default(),
         };
-        let mut learned = learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, &sensor.preset)?;
+        let mut learned =
+            learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, &sensor.preset)?;
         for w in wheels {
             let scale = span_check(tire, &sensor, w.name(), pressure_bar, a.seed);
             learned.manifest.unit_scales.push((w.name().to_string(), scale));
@@ -521,7 +537,11 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         learned.manifest.baseline = Some(fit.model);
         let axle_dir = out.join(dir);
         Cascade::save(&axle_dir, &learned.manifest, &learned.defs)?;
-        println!("# {} tire ({})\n", dir, if axle == 0 { &model.config.tires.front_file } else { &model.config.tires.rear_file });
+        println!(
+            "# {} tire ({})\n",
+            dir,
+            if axle == 0 { &model.config.tires.front_file } else { &model.config.tires.rear_file }
+        );
         println!("{}", learned.report);
         println!("Span check of the car's tires (scale per gauge ch1 / ch2 / ch3):\n");
         for (u, s) in &learned.manifest.unit_scales {

@@ -197,7 +197,11 @@ fn lerp_state(a: &TireState, b: &TireState, t: f64) -> TireState {
 pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
     let dt = s.settings.step;
     let info = vehicle_info(s);
-    let amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell { Some(sis_amplitude(s)?) } else { None };
+    let amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
+        Some(sis_amplitude(s)?)
+    } else {
+        None
+    };
     let mut maneuver = ManeuverRun::new(&s.maneuver, s.speed_kmh, &info, amplitude)?;
     let mut car = Vehicle::new(s.vehicle.clone(), dt);
     let (x0, y0, yaw0, v0) = maneuver.initial_state();
@@ -306,7 +310,7 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
             obs.step(&state, &controls, &after, &held);
         }
         if let (Some(tr), Some(every)) = (trace.as_mut(), options.trace_every)
-            && step_index % every == 0
+            && step_index.is_multiple_of(every)
         {
             tr.t.push(state.t);
             for k in 0..4 {

@@ -147,7 +147,8 @@ pub fn rig_figures(dir: &Path, rows: &[RigRow]) -> Result<()> {
         &RGBColor(120, 0, 200),
         &RGBColor(0, 120, 120),
     ];
-    let views: [(&str, &str, fn(&RigRow) -> f64); 2] = [
+    type View = (&'static str, &'static str, fn(&RigRow) -> f64);
+    let views: [View; 2] = [
         ("rig_vs_slip.png", "α [deg]", |r| r.condition.alpha_deg),
         ("rig_vs_speed.png", "V [km/h]", |r| r.condition.speed_kmh),
     ];

@@ -34,12 +34,21 @@ pub fn maneuver_path(name: &str) -> PathBuf {
 /// The `[sensor]` table of a vehicle file (the `modern` preset where it is
 /// silent), with an optional preset override from the command line. Errors
 /// name the vehicle file and the line of the field.
-pub fn sensor_config(vehicle_path: &Path, table: &toml::Table, preset: Option<&str>) -> Result<SensorConfig, InputError> {
-    let text = toml::to_string(table).map_err(|e| InputError::new(vehicle_path, e.to_string()).field("sensor"))?;
+pub fn sensor_config(
+    vehicle_path: &Path,
+    table: &toml::Table,
+    preset: Option<&str>,
+) -> Result<SensorConfig, InputError> {
+    let text =
+        toml::to_string(table).map_err(|e| InputError::new(vehicle_path, e.to_string()).field("sensor"))?;
     let locate = |mut e: InputError| {
         e.file = vehicle_path.to_path_buf();
         let file_text = std::fs::read_to_string(vehicle_path).unwrap_or_default();
-        let key = e.field.as_deref().and_then(|f| f.rsplit('.').next()).map(|k| k.split(' ').next().unwrap_or(k).to_string());
+        let key = e
+            .field
+            .as_deref()
+            .and_then(|f| f.rsplit('.').next())
+            .map(|k| k.split(' ').next().unwrap_or(k).to_string());
         if let Some(line) = key.and_then(|k| crate::vehicle::config::line_of_key(&file_text, &k)) {
             e.line = Some(line);
         }

@@ -47,6 +47,7 @@ pub const SEED_TABLE1: [(u32, [[f64; 4]; 4]); 3] = [
 ];
 
 /// The seed's Table 3: Fy normalized error, (fuzzy, Pacejka fit), by speed and wheel.
+#[allow(clippy::approx_constant)] // 0.318 is the seed's value, not 1/π
 pub const SEED_TABLE3: [(u32, [[f64; 2]; 4]); 3] = [
     (30, [[0.156, 0.429], [0.117, 0.646], [0.121, 0.816], [0.149, 0.600]]),
     (50, [[0.141, 0.316], [0.151, 0.471], [0.138, 0.567], [0.146, 0.402]]),
@@ -142,13 +143,14 @@ pub fn speed_key(v: f64) -> String {
     if v.fract() == 0.0 { format!("{}", v as i64) } else { format!("{v}") }
 }
 
+/// Per speed: (speed, passage and held accumulators per wheel × quantity,
+/// baseline Fy per wheel).
+type SpeedCell = (f64, [[ErrorAccumulator; 4]; 4], [[ErrorAccumulator; 4]; 4], [ErrorAccumulator; 4]);
+
 /// Builds the tables from run records (also used to merge shards).
 pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> SweepReport {
     runs.sort_by_key(|r| r.index);
-    let mut per_speed: BTreeMap<
-        String,
-        (f64, [[ErrorAccumulator; 4]; 4], [[ErrorAccumulator; 4]; 4], [ErrorAccumulator; 4]),
-    > = BTreeMap::new();
+    let mut per_speed: BTreeMap<String, SpeedCell> = BTreeMap::new();
     for r in &runs {
         let e = per_speed.entry(speed_key(r.speed_kmh)).or_insert((
             r.speed_kmh,

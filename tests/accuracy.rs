@@ -50,7 +50,14 @@ fn every_run_is_clean() {
     for run in &default_sweep().runs {
         assert_eq!(run.summary["cones_hit"], 0, "{} at {} km/h hit cones", run.maneuver, run.speed_kmh);
         for s in &run.scores {
-            assert!(s.estimates > 10, "{} {} km/h {}: only {} estimates", run.maneuver, run.speed_kmh, s.wheel, s.estimates);
+            assert!(
+                s.estimates > 10,
+                "{} {} km/h {}: only {} estimates",
+                run.maneuver,
+                run.speed_kmh,
+                s.wheel,
+                s.estimates
+            );
         }
     }
 }
@@ -65,7 +72,8 @@ fn a_handicapped_estimator_fails_the_gate() {
         WheelEstimator::new(c, w).with_shuffled_inputs([7, 6, 5, 4, 3, 2, 1, 0])
     };
     let result =
-        cosim::run(&s, RunOptions { estimator_override: Some(Box::new(shuffled)), ..Default::default() }).unwrap();
+        cosim::run(&s, RunOptions { estimator_override: Some(Box::new(shuffled)), ..Default::default() })
+            .unwrap();
     let report = sweep::report(1, "modern", vec![sweep::record_of(0, &result)]);
     assert!(!report.gates_passed, "a shuffled estimator must fail: {}", sweep::to_markdown(&report));
 }

@@ -67,7 +67,14 @@ fn steady_state_matches_the_linear_bicycle_model_and_the_load_transfer_balance()
         let kya = |w: Wheel| {
             let st = &states[w.index()];
             let at = |alpha: f64| {
-                let input = SlipInput { fz: st.fz, kappa: st.kappa, alpha, vx: v, pressure: st.pressure, ..Default::default() };
+                let input = SlipInput {
+                    fz: st.fz,
+                    kappa: st.kappa,
+                    alpha,
+                    vx: v,
+                    pressure: st.pressure,
+                    ..Default::default()
+                };
                 car.tire(w).eval(&input, false).fy
             };
             ((at(1e-5) - at(-1e-5)) / 2e-5).abs()
@@ -75,7 +82,14 @@ fn steady_state_matches_the_linear_bicycle_model_and_the_load_transfer_balance()
         // Pneumatic trail + residual torque as a moment arm: t = −Mz/Fy at small α.
         let trail = |w: Wheel| {
             let st = &states[w.index()];
-            let input = SlipInput { fz: st.fz, kappa: st.kappa, alpha: 1e-3, vx: v, pressure: st.pressure, ..Default::default() };
+            let input = SlipInput {
+                fz: st.fz,
+                kappa: st.kappa,
+                alpha: 1e-3,
+                vx: v,
+                pressure: st.pressure,
+                ..Default::default()
+            };
             let o = car.tire(w).eval(&input, false);
             -o.mz / o.fy
         };

@@ -149,7 +149,7 @@ impl Cascade {
                 output_range: bm.output_range,
             });
         }
-        let baseline = manifest.baseline.clone();
+        let baseline = manifest.baseline;
         Ok(Cascade { blocks, manifest, baseline })
     }
 

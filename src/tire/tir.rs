@@ -802,7 +802,16 @@ impl TireParams {
     /// Switches rolling resistance off (QSY1..QSY8 = 0), for coast-down checks.
     pub fn disable_rolling_resistance(&mut self) {
         let c = &mut self.c;
-        for q in [&mut c.qsy1, &mut c.qsy2, &mut c.qsy3, &mut c.qsy4, &mut c.qsy5, &mut c.qsy6, &mut c.qsy7, &mut c.qsy8] {
+        for q in [
+            &mut c.qsy1,
+            &mut c.qsy2,
+            &mut c.qsy3,
+            &mut c.qsy4,
+            &mut c.qsy5,
+            &mut c.qsy6,
+            &mut c.qsy7,
+            &mut c.qsy8,
+        ] {
             *q = 0.0;
         }
     }

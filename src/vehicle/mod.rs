@@ -195,7 +195,11 @@ impl Vehicle {
                 spin_inertia: inertia,
                 pressure: model.pressure(wheel),
                 gamma,
-                mirrored: model.tire_params(wheel).needs_mirror(if wheel.is_left() { Side::Left } else { Side::Right }),
+                mirrored: model.tire_params(wheel).needs_mirror(if wheel.is_left() {
+                    Side::Left
+                } else {
+                    Side::Right
+                }),
                 omega: 0.0,
                 spin_angle: 0.0,
                 lag: SlipLag::default(),
@@ -265,8 +269,7 @@ impl Vehicle {
         self.prev_velocity = velocity;
         self.accel_world = Vector::ZERO;
         self.t = 0.0;
-        for k in 0..4 {
-            let fz = loads[k];
+        for (k, &fz) in loads.iter().enumerate() {
             let tire = if k < 2 { &self.front } else { &self.rear };
             let re = tire.effective_rolling_radius(fz, speed / 0.25, self.corners[k].pressure);
             let corner = &mut self.corners[k];
