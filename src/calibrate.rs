@@ -161,9 +161,16 @@ pub struct CascadeSettings {
     pub output_terms: Vec<usize>,
     /// Every n-th rig condition is held out of learning and scored.
     pub hold_out_every: usize,
-    /// Sweeps of least-squares tuning of the consequents after Wang–Mendel
-    /// (0 = plain Wang–Mendel consequents on the uniform output partition).
-    pub tuning_sweeps: usize,
+    /// Fit the consequents by least squares after Wang–Mendel (product
+    /// operators, one narrow consequent per rule); false = plain Wang–Mendel
+    /// (min/max, consequents on the uniform output partition).
+    pub fit_consequents: bool,
+    /// Learn the α, Fz and Fy blocks from the free-rolling (κ = 0)
+    /// conditions only; the Fx block always sees all of them.
+    pub pure_slip_blocks: bool,
+    /// The α block learns only from conditions whose |Fy| is at most this
+    /// share of the largest |Fy| at the same load and speed.
+    pub max_utilisation: f64,
 }
 
 impl Default for CascadeSettings {
@@ -172,12 +179,22 @@ impl Default for CascadeSettings {
             input_terms: vec![vec![15, 15, 15], vec![9, 9, 9, 9], vec![9, 9, 9, 9], vec![9, 9, 9, 9]],
             output_terms: vec![81, 81, 81, 81],
             hold_out_every: 7,
-            tuning_sweeps: 60,
+            fit_consequents: true,
+            pure_slip_blocks: true,
+            max_utilisation: 0.9,
         }
     }
 }
 
 const SEED_RULES: [usize; 4] = [21, 217, 460, 145];
+
+/// Half-width of a fitted consequent triangle (normalized output units):
+/// narrow, so neighbouring consequents practically never overlap.
+const CONSEQUENT_HALF_WIDTH: f64 = 1e-3;
+/// Normalized output range of a fitted block: ±1 is the calibration range.
+const OUTPUT_SPAN: f64 = 1.25;
+/// Ridge weight pulling the fitted consequents toward Wang–Mendel's.
+const RIDGE: f64 = 1e-3;
 
 fn truth_of(row: &RigRow, q: Quantity) -> f64 {
     match q {
@@ -194,18 +211,21 @@ pub struct Learned {
     pub report: String,
     /// Normalized errors of the whole cascade on the held-out conditions (α, Fz, Fx, Fy).
     pub held_out: [ErrorAccumulator; 4],
+    /// The same on the held-out free-rolling (κ = 0) conditions.
+    pub held_out_free_rolling: [ErrorAccumulator; 4],
 }
 
-/// The firing strengths (min conjunction) of the grid cells a normalized
-/// input activates in uniform strong partitions: (cell index, strength).
+/// The firing strengths of the grid cells a normalized input activates in
+/// uniform strong partitions, with product conjunction: (cell, strength).
+/// The strengths are the multilinear weights of the cell corners; they sum to 1.
 fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
-    let mut cells: Vec<(usize, f64)> = vec![(0, f64::INFINITY)];
-    let mut stride = 1;
     let mut strides = vec![0; terms.len()];
+    let mut stride = 1;
     for i in (0..terms.len()).rev() {
         strides[i] = stride;
         stride *= terms[i];
     }
+    let mut cells: Vec<(usize, f64)> = vec![(0, 1.0)];
     for (i, &n) in terms.iter().enumerate() {
         let step = 2.0 / (n - 1) as f64;
         let u = ((x[i].clamp(-1.0, 1.0) + 1.0) / step).min((n - 1) as f64);
@@ -213,11 +233,11 @@ fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
         let f = u - lo as f64;
         let mut next = Vec::with_capacity(cells.len() * 2);
         for &(c, m) in &cells {
-            if 1.0 - f > 0.0 {
-                next.push((c + lo * strides[i], m.min(1.0 - f)));
+            if f < 1.0 {
+                next.push((c + lo * strides[i], m * (1.0 - f)));
             }
             if f > 0.0 {
-                next.push((c + (lo + 1) * strides[i], m.min(f)));
+                next.push((c + (lo + 1) * strides[i], m * f));
             }
         }
         cells = next;
@@ -225,19 +245,18 @@ fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
     cells
 }
 
-/// A Wang–Mendel rule base whose consequents are then tuned by least squares
-/// on the same data: each rule gets its own triangular consequent term,
-/// moved by the firing-weighted mean residual of the samples it fires on
-/// (backfitting), which removes the quantization of the output partition.
-fn tune_consequents(
-    def: &EngineDef,
-    terms: &[usize],
-    half_width: f64,
-    cols: &[Vec<f64>],
-    ys: &[f64],
-    sweeps: usize,
-) -> Result<EngineDef> {
-    use crate::estimator::fuzzy::{Engine, Term};
+/// Fits the consequents of a Wang–Mendel rule base by least squares.
+///
+/// With product conjunction and implication, sum aggregation, the exact
+/// centroid and one narrow triangular consequent per rule, a grid-rule
+/// Mamdani block computes Σ wₖ·cₖ, the multilinear interpolation of its
+/// consequent centres cₖ (sum aggregation keeps coincident consequents apart).
+/// That is linear in the cₖ, so they are solved for exactly: ridge least
+/// squares on the calibration data, pulled toward the Wang–Mendel centres
+/// where the data say little.
+fn fit_consequents(def: &EngineDef, terms: &[usize], half_width: f64, cols: &[Vec<f64>], ys: &[f64], ridge: f64) -> Result<EngineDef> {
+    use crate::estimator::fuzzy::{SNorm, TNorm, Term};
+    use nalgebra::{DMatrix, DVector};
     let n_in = terms.len();
     let mut strides = vec![0; n_in];
     let mut stride = 1;
@@ -248,59 +267,86 @@ fn tune_consequents(
     let out_centres: Vec<f64> =
         def.outputs[0].terms.iter().map(|t| t.as_trapezoid().map_or(0.0, |z| 0.5 * (z[1] + z[2]))).collect();
     let mut cell_rule = vec![usize::MAX; stride];
-    let mut centre = Vec::with_capacity(def.rules.len());
+    let mut c0 = Vec::with_capacity(def.rules.len());
     for (r, rule) in def.rules.iter().enumerate() {
         let cell: usize = rule.antecedent.iter().map(|p| p.term * strides[p.input]).sum();
         cell_rule[cell] = r;
-        centre.push(out_centres[rule.consequent[0].1]);
+        c0.push(out_centres[rule.consequent[0].1]);
     }
-    let samples: Vec<Vec<f64>> = (0..ys.len()).map(|k| cols.iter().map(|c| c[k]).collect()).collect();
-    let firing: Vec<Vec<(usize, f64)>> = samples
-        .iter()
-        .map(|x| {
-            active_cells(x, terms)
+    // Only the rules some sample fires enter the solve.
+    let mut index = vec![usize::MAX; def.rules.len()];
+    let mut fired: Vec<usize> = Vec::new();
+    let rows: Vec<Vec<(usize, f64)>> = (0..ys.len())
+        .map(|k| {
+            let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
+            active_cells(&x, terms)
                 .into_iter()
                 .filter(|&(c, _)| cell_rule[c] != usize::MAX)
-                .map(|(c, m)| (cell_rule[c], m))
+                .map(|(c, w)| {
+                    let r = cell_rule[c];
+                    if index[r] == usize::MAX {
+                        index[r] = fired.len();
+                        fired.push(r);
+                    }
+                    (index[r], w)
+                })
                 .collect()
         })
         .collect();
-    let build = |centre: &[f64]| -> EngineDef {
-        let mut d = def.clone();
-        let out = &mut d.outputs[0];
-        out.terms = centre
-            .iter()
-            .enumerate()
-            .map(|(r, &c)| Term::triangle(format!("r{r}"), c - half_width, c, c + half_width))
-            .collect();
-        for (r, rule) in d.rules.iter_mut().enumerate() {
-            rule.consequent = vec![(0, r)];
-        }
-        d
-    };
-    for _ in 0..sweeps {
-        let engine = Engine::new(build(&centre))?;
-        let mut scratch = engine.scratch();
-        let mut num = vec![0.0; centre.len()];
-        let mut den = vec![0.0; centre.len()];
-        for (x, (fire, &y)) in samples.iter().zip(firing.iter().zip(ys)) {
-            let yh = engine.eval1(x, &mut scratch);
-            if !yh.is_finite() {
-                continue;
-            }
-            for &(r, w) in fire {
-                num[r] += w * (y - yh);
-                den[r] += w;
-            }
-        }
-        for r in 0..centre.len() {
-            if den[r] > 0.0 {
-                // Under-relaxed: neighbouring rules share samples.
-                centre[r] = (centre[r] + 0.7 * num[r] / den[r]).clamp(-1.0, 1.0);
+    let m = fired.len();
+    let mut ata = DMatrix::<f64>::zeros(m, m);
+    let mut aty = DVector::<f64>::zeros(m);
+    for (row, &y) in rows.iter().zip(ys) {
+        for &(i, wi) in row {
+            aty[i] += wi * y;
+            for &(j, wj) in row {
+                ata[(i, j)] += wi * wj;
             }
         }
     }
-    Ok(build(&centre))
+    for (i, &r) in fired.iter().enumerate() {
+        ata[(i, i)] += ridge;
+        aty[i] += ridge * c0[r];
+    }
+    let solution = ata
+        .cholesky()
+        .map(|ch| ch.solve(&aty))
+        .ok_or_else(|| Error::Other("consequent fit: singular normal equations".into()))?;
+    let mut centre = c0;
+    for (i, &r) in fired.iter().enumerate() {
+        centre[r] = solution[i].clamp(-OUTPUT_SPAN + 0.05, OUTPUT_SPAN - 0.05);
+    }
+    let mut d = def.clone();
+    d.conjunction = TNorm::Prod;
+    d.implication = TNorm::Prod;
+    let out = &mut d.outputs[0];
+    out.aggregation = SNorm::Sum;
+    out.lock_range = true;
+    // The calibration range maps to ±1; a little room beyond it keeps the
+    // edge consequents whole (a cut triangle would bias the centroid).
+    out.min = -OUTPUT_SPAN;
+    out.max = OUTPUT_SPAN;
+    out.terms = centre
+        .iter()
+        .enumerate()
+        .map(|(r, &c)| Term::triangle(format!("r{r}"), c - half_width, c, c + half_width))
+        .collect();
+    for (r, rule) in d.rules.iter_mut().enumerate() {
+        rule.consequent = vec![(0, r)];
+    }
+    Ok(d)
+}
+
+/// Whether a rig condition's lateral force is below `max` of the largest
+/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
+fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
+    let c = &row.condition;
+    let peak = all
+        .iter()
+        .filter(|r| r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa)
+        .map(|r| r.fy.abs())
+        .fold(0.0, f64::max);
+    row.fy.abs() <= max * peak
 }
 
 /// Learns the cascade from rig rows, block by block in evaluation order;
@@ -325,20 +371,49 @@ pub fn learn_cascade(
     }
     let mut blocks: Vec<BlockManifest> = Vec::new();
     let mut defs: Vec<EngineDef> = Vec::new();
-    // Upstream estimates on the training rows, by quantity.
-    let mut estimated: [Option<Vec<f64>>; 4] = Default::default();
     for (b, def) in seed_blocks().into_iter().enumerate() {
         let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
+        // The blocks that ignore Fx learn from the free-rolling conditions
+        // (as the seed's rig, which had no traction or braking).
+        let mut rows_b: Vec<&RigRow> = if settings.pure_slip_blocks && def.output != Quantity::Fx {
+            train.iter().copied().filter(|r| r.condition.kappa == 0.0).collect()
+        } else {
+            train.clone()
+        };
+        if def.output == Quantity::Alpha {
+            // Beyond the force peak α is not observable from strain (the
+            // forces, and so the strains, no longer change with it).
+            rows_b.retain(|r| unsaturated(r, &usable, settings.max_utilisation));
+        }
+        // Upstream estimates on these rows, from the blocks learned so far.
+        let upstream = if blocks.is_empty() {
+            None
+        } else {
+            let partial = Manifest {
+                format: String::new(),
+                doe: serde_json::Value::Null,
+                seed,
+                sensor_preset: String::new(),
+                blocks: blocks.clone(),
+                unit_scales: Vec::new(),
+                baseline: None,
+            };
+            let c = Cascade::from_parts(partial, defs.clone())?;
+            let mut sc = c.scratches();
+            Some(rows_b.iter().map(|r| c.evaluate(&r.features, &mut sc).0).collect::<Vec<[f64; 4]>>())
+        };
         let raw: Vec<Vec<f64>> = def
             .inputs
             .iter()
             .map(|&src| match src {
-                Source::Feature(f) => train.iter().map(|r| r.features[f.index()]).collect(),
-                Source::Estimate(q) => estimated[q as usize]
-                    .clone()
-                    .unwrap_or_else(|| train.iter().map(|r| truth_of(r, q)).collect()),
+                Source::Feature(f) => rows_b.iter().map(|r| r.features[f.index()]).collect(),
+                Source::Estimate(q) => match &upstream {
+                    Some(u) => u.iter().map(|e| e[q as usize]).collect(),
+                    None => rows_b.iter().map(|r| truth_of(r, q)).collect(),
+                },
             })
             .collect();
+        let train = &rows_b;
         let input_ranges: Vec<Range> = raw.iter().map(|c| Range::of(c.iter().copied())).collect();
         let output_range = Range::of(train.iter().map(|r| truth_of(r, def.output)));
         let cols: Vec<Vec<f64>> = raw
@@ -357,28 +432,10 @@ pub fn learn_cascade(
         };
         let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
         let mut engine_def = learned.engine.def().clone();
-        if settings.tuning_sweeps > 0 {
-            let half_width = 2.0 / (settings.output_terms[b] - 1) as f64;
-            engine_def = tune_consequents(
-                &engine_def,
-                &ls.input_terms,
-                half_width,
-                &cols,
-                &ys,
-                settings.tuning_sweeps,
-            )?;
+        if settings.fit_consequents {
+            engine_def = fit_consequents(&engine_def, &ls.input_terms, CONSEQUENT_HALF_WIDTH, &cols, &ys, RIDGE)?;
         }
         engine_def.name = format!("{}_block", def.output.name());
-        // This block's estimates on the training rows feed the next blocks.
-        let engine = crate::estimator::fuzzy::Engine::new(engine_def.clone())?;
-        let mut scratch = engine.scratch();
-        let est: Vec<f64> = (0..ys.len())
-            .map(|k| {
-                let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
-                output_range.denormalize(engine.eval1(&x, &mut scratch))
-            })
-            .collect();
-        estimated[def.output as usize] = Some(est);
         blocks.push(BlockManifest {
             def: def.clone(),
             file: format!("{}.fis", def.output.name()),
@@ -405,23 +462,31 @@ pub fn learn_cascade(
     let cascade = Cascade::from_parts(manifest.clone(), defs.clone())?;
     let mut scratch = cascade.scratches();
     let mut acc = [ErrorAccumulator::default(); 4];
+    let mut acc_free = [ErrorAccumulator::default(); 4];
     let mut acc_train = [ErrorAccumulator::default(); 4];
-    for (set, acc) in [(&test, &mut acc), (&train, &mut acc_train)] {
-        for r in set.iter() {
-            let (e, _) = cascade.evaluate(&r.features, &mut scratch);
-            for q in Quantity::ALL {
-                acc[q as usize].push(truth_of(r, q), e[q as usize]);
+    for r in &train {
+        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+        for q in Quantity::ALL {
+            acc_train[q as usize].push(truth_of(r, q), e[q as usize]);
+        }
+    }
+    for r in &test {
+        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+        for q in Quantity::ALL {
+            acc[q as usize].push(truth_of(r, q), e[q as usize]);
+            if r.condition.kappa == 0.0 && unsaturated(r, &usable, settings.max_utilisation) {
+                acc_free[q as usize].push(truth_of(r, q), e[q as usize]);
             }
         }
     }
     let mut report = String::from(
-        "| block | inputs | terms | rules learned (+filled) | seed's rules | E learning | E held out |\n|---|---|---|---:|---:|---:|---:|\n",
+        "| block | inputs | terms | rules learned (+filled) | seed's rules | E learning | E held out | E held out, κ = 0, unsaturated |\n|---|---|---|---:|---:|---:|---:|---:|\n",
     );
     for bm in &manifest.blocks {
         let q = bm.def.output as usize;
         let _ = writeln!(
             report,
-            "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} | {:.4} |",
+            "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} | {:.4} | {:.4} |",
             bm.def.output.name(),
             bm.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
             bm.input_terms,
@@ -430,11 +495,12 @@ pub fn learn_cascade(
             bm.rules_filled,
             bm.seed_rules,
             acc_train[q].normalized_error(),
-            acc[q].normalized_error()
+            acc[q].normalized_error(),
+            acc_free[q].normalized_error()
         );
     }
     let _ = writeln!(report, "\n{} rig conditions for learning, {} held out.", train.len(), test.len());
-    Ok(Learned { manifest, defs, report, held_out: acc })
+    Ok(Learned { manifest, defs, report, held_out: acc, held_out_free_rolling: acc_free })
 }
 
 /// Which gauge gives a feature (ch1, ch2, ch3): one gain per gauge.

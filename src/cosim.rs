@@ -52,6 +52,12 @@ pub struct RunSummary {
     pub verdict: serde_json::Value,
     /// SWD only: the SIS amplitude A [deg of steering wheel].
     pub swd_amplitude_deg: Option<f64>,
+    /// SWD only: yaw rate at COS+1.0 s and COS+1.75 s over the first peak
+    /// after reversal (fractions; FMVSS 126 limits 0.35 and 0.20).
+    pub yaw_ratio_1_0: Option<f64>,
+    pub yaw_ratio_1_75: Option<f64>,
+    /// SWD only: lateral CG displacement at BOS+1.07 s [m] (limit 1.83 m).
+    pub lateral_displacement_m: Option<f64>,
     pub sensor_preset: String,
     pub estimator: bool,
 }
@@ -240,6 +246,9 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
         cones_hit: 0,
         verdict: serde_json::Value::Null,
         swd_amplitude_deg: amplitude.map(f64::to_degrees),
+        yaw_ratio_1_0: None,
+        yaw_ratio_1_75: None,
+        lateral_displacement_m: None,
         sensor_preset: s.sensor.preset.clone(),
         estimator: estimators.iter().any(Option::is_some),
     };
@@ -337,6 +346,11 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
     summary.duration_s = car.time();
     let verdict = maneuver.verdict();
     summary.cones_hit = verdict.course.as_ref().map_or(0, |c| c.cones_hit as u32);
+    if let Some(swd) = &verdict.swd {
+        summary.yaw_ratio_1_0 = swd.ratio_1_00_pct.map(|p| p / 100.0);
+        summary.yaw_ratio_1_75 = swd.ratio_1_75_pct.map(|p| p / 100.0);
+        summary.lateral_displacement_m = swd.lateral_displacement_m;
+    }
     summary.verdict = serde_json::to_value(&verdict).unwrap_or(serde_json::Value::Null);
     if let Some(obs) = options.observer.as_deref_mut() {
         obs.finish(&summary)?;

@@ -1,0 +1,104 @@
+//! The built-in car in the maneuvers (issue "Maneuvers and driver"), run
+//! through the co-simulation master and the `itire run` binary.
+
+use itire::cosim::{self, RunOptions, RunResult};
+use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
+use std::path::Path;
+use std::process::Command;
+
+fn run(maneuver: &Path, speed: f64) -> RunResult {
+    let s = Scenario::load(&default_vehicle_path(), maneuver, Some(speed), 1, None).expect("scenario");
+    cosim::run(&s, RunOptions::default()).expect("run")
+}
+
+#[test]
+fn the_car_drives_every_course_without_hitting_a_cone() {
+    let mut cases: Vec<(&str, f64)> = Vec::new();
+    for m in ["dlc", "lc"] {
+        for v in [30.0, 50.0, 80.0] {
+            cases.push((m, v));
+        }
+    }
+    cases.push(("iso3888-2", 50.0));
+    for (m, v) in cases {
+        let r = run(&maneuver_path(m), v);
+        assert_eq!(r.summary.cones_hit, 0, "{m} at {v} km/h: {} cones hit", r.summary.cones_hit);
+        assert!(r.summary.verdict["finished"].as_bool().unwrap_or(false), "{m} at {v} km/h did not finish");
+        // The speed controller holds the entry speed within 3 km/h.
+        assert!(r.summary.min_speed_kmh > v - 3.0 && r.summary.max_speed_kmh < v + 3.0, "{m} {v}: {:?}", r.summary);
+    }
+}
+
+#[test]
+fn a_course_too_narrow_for_the_car_gets_cones_counted() {
+    let text = std::fs::read_to_string(maneuver_path("dlc")).unwrap();
+    let narrow = text.replace("width_factor = 1.0", "width_factor = 0.7");
+    assert_ne!(text, narrow);
+    let dir = std::env::temp_dir().join(format!("itire-narrow-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("narrow_dlc.toml");
+    std::fs::write(&path, narrow).unwrap();
+    let r = run(&path, 80.0);
+    assert!(r.summary.cones_hit > 0, "a 0.7× lane must be hit");
+}
+
+#[test]
+fn sine_with_dwell_at_80_kmh_reports_the_fmvss_126_criteria() {
+    let r = run(&maneuver_path("swd"), 80.0);
+    let swd = &r.summary.verdict["swd"];
+    let a = r.summary.swd_amplitude_deg.expect("A from the slowly increasing steer");
+    assert!((5.0..30.0).contains(&a), "A = {a}° steering wheel");
+    for key in ["ratio_1_00_pct", "ratio_1_75_pct", "lateral_displacement_m"] {
+        assert!(swd[key].as_f64().is_some_and(f64::is_finite), "{key} missing: {swd}");
+    }
+    assert_eq!(swd["amplitude_over_a"].as_f64(), Some(6.5));
+    // Plausible for an F3 on slicks at 6.5·A: front slip beyond 4°, 1–2 g.
+    let front = r.summary.peak_slip_deg[0].max(r.summary.peak_slip_deg[1]);
+    assert!(front >= 4.0, "front peak slip {front}°");
+    let g = r.summary.max_ay_mps2 / 9.81;
+    assert!((1.0..2.2).contains(&g), "peak ay {g} g");
+}
+
+fn itire(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_itire")).args(args).output().expect("itire runs")
+}
+
+#[test]
+fn same_scenario_same_seed_gives_bit_identical_csv() {
+    let base = std::env::temp_dir().join(format!("itire-det-{}", std::process::id()));
+    let mut files = Vec::new();
+    for k in 0..2 {
+        let dir = base.join(format!("run{k}"));
+        let out = itire(&["run", "lc", "--speed-kmh", "50", "--seed", "7", "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        files.push((std::fs::read(dir.join("timeseries.csv")).unwrap(), std::fs::read(dir.join("features.csv")).unwrap()));
+    }
+    assert!(files[0].0.len() > 100_000);
+    assert!(files[0] == files[1], "two runs with the same seed differ");
+}
+
+#[test]
+fn run_json_has_the_summary_keys() {
+    let out = itire(&["run", "swd", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for key in ["maneuver", "speed_kmh", "duration_s", "cones_hit", "max_ay_mps2"] {
+        assert!(!v[key].is_null(), "{key} missing");
+    }
+    for key in ["yaw_ratio_1_0", "yaw_ratio_1_75", "lateral_displacement_m"] {
+        assert!(v[key].is_number(), "{key} missing");
+    }
+}
+
+#[test]
+fn bad_maneuver_files_exit_2_naming_the_field() {
+    let dir = std::env::temp_dir().join(format!("itire-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    let text = std::fs::read_to_string(maneuver_path("lc")).unwrap().replacen("[course]", "[course]\nlead_in_mm = 3.0", 1);
+    std::fs::write(&path, text).unwrap();
+    let out = itire(&["run", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("lead_in_mm"), "{err}");
+}
