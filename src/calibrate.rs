@@ -255,7 +255,7 @@ fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
 /// squares on the calibration data, pulled toward the Wang–Mendel centres
 /// where the data say little.
 fn fit_consequents(def: &EngineDef, terms: &[usize], half_width: f64, cols: &[Vec<f64>], ys: &[f64], ridge: f64) -> Result<EngineDef> {
-    use crate::estimator::fuzzy::{SNorm, TNorm, Term};
+    use crate::estimator::fuzzy::{NoRule, SNorm, TNorm, Term};
     use nalgebra::{DMatrix, DVector};
     let n_in = terms.len();
     let mut strides = vec![0; n_in];
@@ -322,6 +322,9 @@ fn fit_consequents(def: &EngineDef, terms: &[usize], half_width: f64, cols: &[Ve
     let out = &mut d.outputs[0];
     out.aggregation = SNorm::Sum;
     out.lock_range = true;
+    // Nearest-cell coverage makes every cell fire something; should none,
+    // the last estimate is kept.
+    out.no_rule = NoRule::HoldPrevious;
     // The calibration range maps to ±1; a little room beyond it keeps the
     // edge consequents whole (a cut triangle would bias the centroid).
     out.min = -OUTPUT_SPAN;
