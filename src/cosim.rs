@@ -80,8 +80,41 @@ pub struct RunResult {
     pub trace: Option<Trace>,
 }
 
+/// A wheel's place on the car, in the chassis frame (origin at the CG, x
+/// forward, y left, z up), static ride height.
+#[derive(Debug, Clone, Copy)]
+pub struct WheelGeometry {
+    pub centre: [f64; 3],
+    pub radius: f64,
+    pub width: f64,
+}
+
+/// What an observer learns before the first step (course, car geometry).
+pub struct RunInfo<'a> {
+    pub maneuver: &'a str,
+    pub speed_kmh: f64,
+    pub dt: f64,
+    pub course: Option<&'a crate::maneuver::course::Course>,
+    pub cg_height: f64,
+    pub overall_width: f64,
+    pub wheels: [WheelGeometry; 4],
+    /// Gauge names in channel order (the signal tap's order).
+    pub gauge_names: Vec<String>,
+}
+
 /// Per-step observer: CSV and Rerun writers implement it.
 pub trait StepObserver {
+    fn begin(&mut self, _info: &RunInfo<'_>) {}
+    /// True: the run taps each tire's raw gauge signals and hands them to
+    /// [`StepObserver::signals`] every step (heavy: 20 kHz per gauge).
+    fn wants_signals(&self) -> bool {
+        false
+    }
+    /// The samples (t, µε per gauge) one wheel produced during the last step.
+    fn signals(&mut self, _wheel: Wheel, _samples: Vec<(f64, Vec<f64>)>) {}
+    /// The run stopped with an error (the observer should still close its
+    /// outputs in a readable state).
+    fn abort(&mut self, _error: &Error) {}
     fn step(
         &mut self,
         car: &CarState,
@@ -201,6 +234,29 @@ fn lerp_state(a: &TireState, b: &TireState, t: f64) -> TireState {
 
 /// Runs one scenario to the end of its maneuver.
 pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
+    let result = run_inner(s, &mut options);
+    if let (Err(e), Some(obs)) = (&result, options.observer.as_deref_mut()) {
+        obs.abort(e);
+    }
+    result
+}
+
+fn wheel_geometry(s: &Scenario) -> [WheelGeometry; 4] {
+    let c = &s.vehicle.config.chassis;
+    Wheel::ALL.map(|w| {
+        let tp = s.vehicle.tire_params(w);
+        let x = if w.is_front() { c.cg_to_front_axle_m } else { c.cg_to_front_axle_m - c.wheelbase_m };
+        let track = if w.is_front() { c.track_front_m } else { c.track_rear_m };
+        let y = if w.is_left() { 0.5 * track } else { -0.5 * track };
+        WheelGeometry {
+            centre: [x, y, tp.unloaded_radius - c.cg_height_m],
+            radius: tp.unloaded_radius,
+            width: tp.width,
+        }
+    })
+}
+
+fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let dt = s.settings.step;
     let info = vehicle_info(s);
     let amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
@@ -229,6 +285,26 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
         })
         .collect();
     let baselines: [Option<PacejkaFit>; 4] = Wheel::ALL.map(|w| s.cascade_for(w).and_then(|c| c.baseline));
+
+    let tap = options.observer.as_deref().is_some_and(|o| o.wants_signals());
+    if let Some(obs) = options.observer.as_deref_mut() {
+        let c = &s.vehicle.config.chassis;
+        obs.begin(&RunInfo {
+            maneuver: s.maneuver.name(),
+            speed_kmh: s.speed_kmh,
+            dt,
+            course: maneuver.course(),
+            cg_height: c.cg_height_m,
+            overall_width: c.overall_width_m,
+            wheels: wheel_geometry(s),
+            gauge_names: s.sensor.layout.gauges.iter().map(|g| g.name.clone()).collect(),
+        });
+    }
+    if tap {
+        for t in &mut tires {
+            t.set_signal_tap(true);
+        }
+    }
 
     let mut scores: [WheelScores; 4] = Default::default();
     let mut held: [Option<Estimate>; 4] = [None; 4];
@@ -274,6 +350,9 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
         for (k, wheel) in Wheel::ALL.iter().enumerate() {
             features.clear();
             tires[k].advance(&before[k], &after[k], s.settings.tire_temperature_c, &mut features);
+            if tap && let Some(obs) = options.observer.as_deref_mut() {
+                obs.signals(*wheel, tires[k].take_signals());
+            }
             for f in &features {
                 if !f.quality.is_ok() {
                     scores[k].flagged_passages += 1;

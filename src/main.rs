@@ -78,6 +78,9 @@ struct SweepArgs {
     /// Also write the JSON report to this file.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Record every run as a Rerun file in this folder (`dlc_80kmh.rrd`, ...).
+    #[arg(long = "rrd-dir")]
+    rrd_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -110,6 +113,21 @@ struct RunArgs {
     /// Sensor preset override: `modern` or `seed-daq`.
     #[arg(long)]
     sensor: Option<String>,
+    /// Record the run headless as a Rerun file (open it with `rerun FILE`).
+    #[arg(long, group = "viewer")]
+    rrd: Option<PathBuf>,
+    /// Stream the run to a running Rerun viewer (default URL: rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, group = "viewer", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
+    connect: Option<String>,
+    /// Start a Rerun viewer from PATH and stream the run to it (needs a display).
+    #[arg(long, group = "viewer")]
+    spawn: bool,
+    /// Rate of the recording's 3D view [Hz] (the time series keep the full step rate).
+    #[arg(long = "rrd-rate-hz", default_value_t = itire::record::rerun::RerunOptions::DEFAULT_RATE_HZ, requires = "viewer")]
+    rrd_rate_hz: f64,
+    /// Also record the raw strain-gauge signals at the sensor's full rate (heavy).
+    #[arg(long = "log-strain", requires = "viewer")]
+    log_strain: bool,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
@@ -134,7 +152,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
     };
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let started = std::time::Instant::now();
-    let outcome = sweep::run(&spec, jobs, !a.json)?;
+    let outcome = sweep::run_recorded(&spec, jobs, !a.json, a.rrd_dir.as_deref())?;
     let report = &outcome.report;
     let json = serde_json::to_string_pretty(report).map_err(|e| Error::Other(e.to_string()))?;
     if let Some(path) = &a.out {
@@ -185,7 +203,15 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let scenario =
         Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?;
-    itire::record::run_with_outputs(&scenario, a.out.as_deref(), a.json)
+    use itire::record::rerun::{RerunOptions, Sink};
+    let sink = match (&a.rrd, &a.connect, a.spawn) {
+        (Some(p), _, _) => Some(Sink::File(p.clone())),
+        (_, Some(url), _) => Some(Sink::Connect(url.clone())),
+        (_, _, true) => Some(Sink::Spawn),
+        _ => None,
+    };
+    let rr = sink.map(|sink| RerunOptions { sink, rate_hz: a.rrd_rate_hz, log_strain: a.log_strain });
+    itire::record::run_with_recording(&scenario, a.out.as_deref(), rr.as_ref(), a.json)
 }
 
 fn main() {

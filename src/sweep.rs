@@ -233,6 +233,16 @@ pub struct SweepOutcome {
 
 /// Runs the sweep on a pool of `jobs` threads.
 pub fn run(spec: &SweepSpec, jobs: usize, progress: bool) -> Result<SweepOutcome> {
+    run_recorded(spec, jobs, progress, None)
+}
+
+/// [`run`], and with `rrd_dir` one Rerun recording per run in that folder.
+pub fn run_recorded(
+    spec: &SweepSpec,
+    jobs: usize,
+    progress: bool,
+    rrd_dir: Option<&std::path::Path>,
+) -> Result<SweepOutcome> {
     let mut scenarios = Vec::new();
     for m in &spec.maneuvers {
         for &v in &spec.speeds_kmh {
@@ -283,7 +293,25 @@ pub fn run(spec: &SweepSpec, jobs: usize, progress: bool) -> Result<SweepOutcome
         loaded
             .par_iter()
             .map(|(j, s)| {
-                let r = cosim::run(s, RunOptions { trace_every: spec.trace_every, ..Default::default() });
+                let r = match rrd_dir {
+                    None => cosim::run(s, RunOptions { trace_every: spec.trace_every, ..Default::default() }),
+                    Some(dir) => {
+                        let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
+                        crate::record::rerun::RerunRecorder::create(&crate::record::rerun::RerunOptions::file(path))
+                            .and_then(|mut rec| {
+                                let r = cosim::run(
+                                    s,
+                                    RunOptions {
+                                        trace_every: spec.trace_every,
+                                        observer: Some(&mut rec),
+                                        ..Default::default()
+                                    },
+                                );
+                                rec.commit()?;
+                                r
+                            })
+                    }
+                };
                 if let Some(pb) = &bar {
                     pb.inc(1);
                     pb.set_message(format!("{} {} km/h", s.maneuver.name(), s.speed_kmh));

@@ -1,6 +1,7 @@
 //! Recorders: CSV time series of a run, and the run summary printout.
 
 pub mod csv;
+pub mod rerun;
 
 use crate::cosim::{self, RunOptions, RunSummary};
 use crate::error::{Error, Result};
@@ -33,24 +34,99 @@ impl DelayedBar {
     }
 }
 
+/// Hands every hook to several observers (CSV and Rerun in one run).
+pub struct Fanout<'a>(pub Vec<&'a mut dyn cosim::StepObserver>);
+
+impl cosim::StepObserver for Fanout<'_> {
+    fn begin(&mut self, info: &cosim::RunInfo<'_>) {
+        self.0.iter_mut().for_each(|o| o.begin(info));
+    }
+    fn wants_signals(&self) -> bool {
+        self.0.iter().any(|o| o.wants_signals())
+    }
+    fn signals(&mut self, wheel: crate::types::Wheel, samples: Vec<(f64, Vec<f64>)>) {
+        // Only the observers that asked get them (they are moved, not copied, to the last).
+        let mut wanting: Vec<_> = self.0.iter_mut().filter(|o| o.wants_signals()).collect();
+        if let Some(last) = wanting.pop() {
+            for o in wanting {
+                o.signals(wheel, samples.clone());
+            }
+            last.signals(wheel, samples);
+        }
+    }
+    fn step(
+        &mut self,
+        car: &crate::vehicle::CarState,
+        controls: &crate::vehicle::Controls,
+        tires: &[crate::types::TireState; 4],
+        estimates: &[Option<crate::types::Estimate>; 4],
+    ) {
+        self.0.iter_mut().for_each(|o| o.step(car, controls, tires, estimates));
+    }
+    fn features(&mut self, f: &crate::types::Features) {
+        self.0.iter_mut().for_each(|o| o.features(f));
+    }
+    fn finish(&mut self, summary: &RunSummary) -> Result<()> {
+        // Every observer gets to finish; the first error is reported.
+        let mut first = Ok(());
+        for o in self.0.iter_mut() {
+            let r = o.finish(summary);
+            if first.is_ok() {
+                first = r;
+            }
+        }
+        first
+    }
+    fn abort(&mut self, error: &Error) {
+        self.0.iter_mut().for_each(|o| o.abort(error));
+    }
+}
+
 /// `itire run`: one scenario, optional CSV output, summary on stdout.
 pub fn run_with_outputs(s: &Scenario, out: Option<&Path>, json: bool) -> Result<()> {
+    run_with_recording(s, out, None, json)
+}
+
+/// `itire run` with an optional Rerun recording (file, live viewer, spawned viewer).
+pub fn run_with_recording(
+    s: &Scenario,
+    out: Option<&Path>,
+    rerun_opts: Option<&self::rerun::RerunOptions>,
+    json: bool,
+) -> Result<()> {
+    // The recorder first: a bad --rrd/--spawn/--connect fails before any work.
+    let mut rr = match rerun_opts {
+        Some(o) => Some(self::rerun::RerunRecorder::create(o)?),
+        None => None,
+    };
     let mut writer = match out {
         Some(dir) => Some(csv::CsvRecorder::create(dir)?),
         None => None,
     };
+    let mut observers: Vec<&mut dyn cosim::StepObserver> = Vec::new();
+    if let Some(w) = writer.as_mut() {
+        observers.push(w);
+    }
+    if let Some(r) = rr.as_mut() {
+        observers.push(r);
+    }
+    let mut fan = Fanout(observers);
     let bar = DelayedBar::new(0, "{spinner} sim time {pos:>4} × 0.1 s  {elapsed}");
     let options = RunOptions {
-        observer: writer.as_mut().map(|w| w as &mut dyn cosim::StepObserver),
+        observer: if fan.0.is_empty() { None } else { Some(&mut fan as &mut dyn cosim::StepObserver) },
         progress: Some(&bar.bar),
         progress_tick: Some(&|| bar.tick()),
         ..Default::default()
     };
     let result = cosim::run(s, options);
     bar.bar.finish_and_clear();
+    drop(fan);
     let result = result?;
     if let Some(w) = writer {
         w.commit()?;
+    }
+    if let Some(r) = rr {
+        r.commit()?;
     }
     if json {
         println!(

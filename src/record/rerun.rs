@@ -1,0 +1,670 @@
+//! Rerun recorder: a run as a Rerun recording (`.rrd` file, a running viewer,
+//! or a viewer spawned from PATH). Entity layout (DESIGN.md):
+//!
+//! - `world` (Z-up view coordinates), `world/course/{cones,centerline}`,
+//!   `world/car` (pose + chassis box), `world/car/wheels/{L1,R1,L2,R2}`
+//!   (steer and spin), `world/car/forces/{wheel}/{truth,estimate}` (arrows),
+//!   `world/trajectory`;
+//! - `tires/{wheel}/{alpha,fz,fx,fy}/{truth,estimate}`, `tires/{wheel}/features/{name}`,
+//!   `tires/{wheel}/strain/{gauge}` (`--log-strain` only), `car/{speed,yaw_rate,ay,steer}`;
+//! - `verdicts` (text log: summary, verdict, or the error that stopped the run).
+//!
+//! Timeline `sim_time` (duration). Everything is buffered and sent with
+//! `send_columns` (one chunk per entity and flush), which is far cheaper than
+//! one `log` call per sample; the truth scalars are kept at the full step
+//! rate, the 3D view at `rate_hz`. The recording is closed (footer written)
+//! in `finish`, in `abort` and, as a last resort, in `Drop`.
+
+use crate::cosim::{RunInfo, RunSummary, StepObserver, WheelGeometry};
+use crate::error::{Error, Result};
+use crate::types::{Estimate, Feature, Features, TireState, Wheel};
+use crate::vehicle::{CarState, Controls};
+use rerun::{RecordingStream, TimeColumn};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Where the recording goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Sink {
+    /// A headless `.rrd` file.
+    File(PathBuf),
+    /// A running viewer (gRPC URL, e.g. `rerun::DEFAULT_CONNECT_URL`).
+    Connect(String),
+    /// A viewer started from PATH (needs a display).
+    Spawn,
+}
+
+#[derive(Debug, Clone)]
+pub struct RerunOptions {
+    pub sink: Sink,
+    /// Rate of the 3D view (car pose, wheels, force arrows, trajectory) [Hz].
+    pub rate_hz: f64,
+    /// Also record the raw gauge signals at the sensor's full rate (heavy).
+    pub log_strain: bool,
+}
+
+impl RerunOptions {
+    pub const DEFAULT_RATE_HZ: f64 = 100.0;
+
+    pub fn file(path: impl Into<PathBuf>) -> Self {
+        RerunOptions { sink: Sink::File(path.into()), rate_hz: Self::DEFAULT_RATE_HZ, log_strain: false }
+    }
+}
+
+const TIMELINE: &str = "sim_time";
+const TRUTH_COLOR: [u8; 3] = [46, 160, 67];
+const ESTIMATE_COLOR: [u8; 3] = [240, 120, 20];
+/// Force arrows: metres per newton (a 1.5 kN wheel load is a 0.5 m arrow).
+const FORCE_SCALE: f64 = 1.0 / 3000.0;
+const QUANTITIES: [(&str, &str, &str); 4] =
+    [("alpha", "α", "deg"), ("fz", "Fz", "N"), ("fx", "Fx", "N"), ("fy", "Fy", "N")];
+const CAR_SERIES: [(&str, &str); 4] = [
+    ("speed", "speed [km/h]"),
+    ("yaw_rate", "yaw rate [deg/s]"),
+    ("ay", "ay [m/s²]"),
+    ("steer", "steering wheel [deg]"),
+];
+
+/// Is a viewer spawnable here? Checks for a display and a `rerun` on PATH,
+/// so `--spawn` fails at once with a clear message instead of after the
+/// SDK's 5 s connection timeout.
+pub fn check_spawn() -> Result<()> {
+    let has = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+    if !has("DISPLAY") && !has("WAYLAND_DISPLAY") {
+        return Err(Error::usage(
+            "--spawn needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); \
+             record with --rrd FILE and open it elsewhere with `rerun FILE`",
+        ));
+    }
+    let on_path = std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()));
+    if !on_path {
+        return Err(Error::usage(
+            "--spawn: no `rerun` viewer on PATH (install it with `pip install rerun-sdk==0.36.3`)",
+        ));
+    }
+    Ok(())
+}
+
+fn rr_err(what: &str, e: impl std::fmt::Display) -> Error {
+    Error::Other(format!("rerun: {what}: {e}"))
+}
+
+/// One scalar series: (t, value) pairs waiting to be sent.
+#[derive(Default)]
+struct Series {
+    t: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl Series {
+    fn push(&mut self, t: f64, v: f64) {
+        self.t.push(t);
+        self.v.push(v);
+    }
+}
+
+#[derive(Default)]
+struct PoseBuf {
+    t: Vec<f64>,
+    translation: Vec<[f32; 3]>,
+    rotation: Vec<[f32; 4]>,
+}
+
+#[derive(Default)]
+struct ArrowBuf {
+    t: Vec<f64>,
+    origin: Vec<[f32; 3]>,
+    vector: Vec<[f32; 3]>,
+}
+
+/// Quaternion (x, y, z, w) of a rotation by `angle` about a unit axis.
+fn axis_angle(axis: [f64; 3], angle: f64) -> [f64; 4] {
+    let (s, c) = (0.5 * angle).sin_cos();
+    [axis[0] * s, axis[1] * s, axis[2] * s, c]
+}
+
+/// Hamilton product a·b, (x, y, z, w).
+fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
+}
+
+fn f32s<const N: usize>(a: [f64; N]) -> [f32; N] {
+    a.map(|v| v as f32)
+}
+
+pub struct RerunRecorder {
+    rec: Option<RecordingStream>,
+    sink: Sink,
+    log_strain: bool,
+    period_3d: f64,
+    next_3d: f64,
+    /// Sim time between two sends (small for live viewers, large for files).
+    flush_every: f64,
+    last_flush: f64,
+    last_t: f64,
+    traj_every: f64,
+    next_traj: f64,
+    wheels: [WheelGeometry; 4],
+    cg_height: f64,
+    gauge_names: Vec<String>,
+    truth: [[Series; 4]; 4],
+    estimate: [[Series; 4]; 4],
+    car: [Series; 4],
+    features: [[Series; Feature::COUNT]; 4],
+    strain: [Vec<Series>; 4],
+    car_pose: PoseBuf,
+    wheel_pose: [PoseBuf; 4],
+    arrows: [[ArrowBuf; 2]; 4],
+    trajectory: Vec<[f32; 3]>,
+    /// Trajectory snapshots (t, points so far): the strip grows in the view.
+    traj_rows: Vec<(f64, Vec<[f32; 3]>)>,
+    error: Option<Error>,
+    closed: bool,
+}
+
+impl RerunRecorder {
+    pub fn create(opts: &RerunOptions) -> Result<RerunRecorder> {
+        if !(opts.rate_hz.is_finite() && opts.rate_hz > 0.0 && opts.rate_hz <= 1e6) {
+            return Err(Error::usage(format!(
+                "--rrd-rate-hz {}: expected a rate in (0, 1e6] Hz",
+                opts.rate_hz
+            )));
+        }
+        let builder = rerun::RecordingStreamBuilder::new("itire").enabled(true);
+        let rec = match &opts.sink {
+            Sink::File(path) => {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)?;
+                }
+                builder.save(path).map_err(|e| rr_err(&format!("cannot create {}", path.display()), e))?
+            }
+            Sink::Connect(url) => builder
+                .connect_grpc_opts(url.clone())
+                .map_err(|e| Error::usage(format!("--connect {url}: {e}")))?,
+            Sink::Spawn => {
+                check_spawn()?;
+                builder.spawn().map_err(|e| rr_err("cannot spawn a viewer", e))?
+            }
+        };
+        // No wall-clock column: smaller files, and the content depends on the
+        // simulation only.
+        rec.set_log_time_enabled(false);
+        let live = !matches!(opts.sink, Sink::File(_));
+        Ok(RerunRecorder {
+            rec: Some(rec),
+            sink: opts.sink.clone(),
+            log_strain: opts.log_strain,
+            period_3d: 1.0 / opts.rate_hz,
+            next_3d: 0.0,
+            flush_every: if live { 0.1 } else { 2.0 },
+            last_flush: 0.0,
+            last_t: 0.0,
+            traj_every: 0.5,
+            next_traj: 0.0,
+            wheels: [WheelGeometry { centre: [0.0; 3], radius: 0.3, width: 0.2 }; 4],
+            cg_height: 0.3,
+            gauge_names: Vec::new(),
+            truth: Default::default(),
+            estimate: Default::default(),
+            car: Default::default(),
+            features: Default::default(),
+            strain: Default::default(),
+            car_pose: Default::default(),
+            wheel_pose: Default::default(),
+            arrows: Default::default(),
+            trajectory: Vec::new(),
+            traj_rows: Vec::new(),
+            error: None,
+            closed: false,
+        })
+    }
+
+    /// Remembers the first logging error (the observer hooks cannot return one).
+    fn note(&mut self, r: std::result::Result<(), impl std::fmt::Display>) {
+        if let Err(e) = r
+            && self.error.is_none()
+        {
+            self.error = Some(rr_err("logging failed", e));
+        }
+    }
+
+    fn log_static_all(&mut self, info: &RunInfo<'_>) -> std::result::Result<(), rerun::RecordingStreamError> {
+        let Some(rec) = self.rec.as_ref() else { return Ok(()) };
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        if let Some(course) = info.course {
+            let n = course.cones.len();
+            rec.log_static(
+                "world/course/cones",
+                &rerun::Cylinders3D::from_lengths_and_radii(
+                    std::iter::repeat_n(0.5f32, n),
+                    course.cones.iter().map(|c| c.radius as f32),
+                )
+                .with_centers(course.cones.iter().map(|c| [c.x as f32, c.y as f32, 0.25]))
+                .with_colors(std::iter::repeat_n(rerun::Color::from_rgb(255, 110, 0), n)),
+            )?;
+            let line: Vec<[f32; 3]> =
+                course.centerline(0.5).into_iter().map(|[x, y]| [x as f32, y as f32, 0.005]).collect();
+            rec.log_static(
+                "world/course/centerline",
+                &rerun::LineStrips3D::new([line]).with_radii([0.03]).with_colors([rerun::Color::from_rgb(
+                    120, 120, 255,
+                )]),
+            )?;
+        }
+        // Chassis box: from the front wheels' leading edge to the rear axle
+        // plus a radius, between the wheels, from the floor up.
+        let fw = &info.wheels[0];
+        let rw = &info.wheels[2];
+        let x_front = fw.centre[0] + fw.radius;
+        let x_rear = rw.centre[0] - 0.5 * rw.radius;
+        let half_w = (0.5 * (fw.centre[1] - info.wheels[1].centre[1]) - 0.5 * fw.width - 0.03).max(0.2);
+        let z_floor = 0.05 - info.cg_height;
+        let z_top = z_floor + 0.7;
+        rec.log_static(
+            "world/car",
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [[(0.5 * (x_front + x_rear)) as f32, 0.0, (0.5 * (z_floor + z_top)) as f32]],
+                [[(0.5 * (x_front - x_rear)) as f32, half_w as f32, (0.5 * (z_top - z_floor)) as f32]],
+            )
+            .with_colors([rerun::Color::from_rgb(200, 30, 30)]),
+        )?;
+        for (k, w) in Wheel::ALL.iter().enumerate() {
+            let g = &info.wheels[k];
+            let path = format!("world/car/wheels/{w}");
+            // Cylinders have their axis along local z: turn it onto the axle (y).
+            let to_axle = axis_angle([1.0, 0.0, 0.0], -std::f64::consts::FRAC_PI_2);
+            rec.log_static(
+                path.as_str(),
+                &rerun::Cylinders3D::from_lengths_and_radii([g.width as f32], [g.radius as f32])
+                    .with_quaternions([rerun::Quaternion::from_xyzw(f32s(to_axle))])
+                    .with_colors([rerun::Color::from_rgb(40, 40, 40)]),
+            )?;
+            // Two spokes on the outer face so the spin is visible.
+            let r = g.radius as f32;
+            let y = (0.5 * g.width + 0.01) as f32 * if w.is_left() { 1.0 } else { -1.0 };
+            rec.log_static(
+                path.as_str(),
+                &rerun::LineStrips3D::new([[[-r, y, 0.0], [r, y, 0.0]], [[0.0, y, -r], [0.0, y, r]]])
+                    .with_radii([0.015])
+                    .with_colors([rerun::Color::from_rgb(230, 230, 230)]),
+            )?;
+            for (kind, color) in [("truth", TRUTH_COLOR), ("estimate", ESTIMATE_COLOR)] {
+                rec.log_static(
+                    format!("world/car/forces/{w}/{kind}").as_str(),
+                    &rerun::Arrows3D::update_fields()
+                        .with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])])
+                        .with_radii([0.02]),
+                )?;
+            }
+            for (q, sym, unit) in QUANTITIES {
+                for (kind, color) in [("truth", TRUTH_COLOR), ("estimate", ESTIMATE_COLOR)] {
+                    rec.log_static(
+                        format!("tires/{w}/{q}/{kind}").as_str(),
+                        &rerun::SeriesLines::new()
+                            .with_names([format!("{w} {sym} {kind} [{unit}]")])
+                            .with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])]),
+                    )?;
+                }
+            }
+            for f in Feature::ALL {
+                rec.log_static(
+                    format!("tires/{w}/features/{}", f.name()).as_str(),
+                    &rerun::SeriesPoints::new().with_names([format!("{w} {} [µε]", f.name())]),
+                )?;
+            }
+            if self.log_strain {
+                for g in &info.gauge_names {
+                    rec.log_static(
+                        format!("tires/{w}/strain/{g}").as_str(),
+                        &rerun::SeriesLines::new().with_names([format!("{w} {g} [µε]")]),
+                    )?;
+                }
+            }
+        }
+        for (name, label) in CAR_SERIES {
+            rec.log_static(format!("car/{name}").as_str(), &rerun::SeriesLines::new().with_names([label]))?;
+        }
+        rec.log_static(
+            "world/trajectory",
+            &rerun::LineStrips3D::update_fields()
+                .with_radii([0.04])
+                .with_colors([rerun::Color::from_rgb(30, 120, 220)]),
+        )?;
+        Ok(())
+    }
+
+    /// Sends everything buffered as columns (one chunk per entity).
+    fn send(&mut self) -> std::result::Result<(), rerun::RecordingStreamError> {
+        let Some(rec) = self.rec.as_ref() else { return Ok(()) };
+        let times = |t: &[f64]| TimeColumn::new_duration_secs(TIMELINE, t.iter().copied());
+        let scalars = |path: &str, s: &mut Series| -> std::result::Result<(), rerun::RecordingStreamError> {
+            if !s.t.is_empty() {
+                rec.send_columns(
+                    path,
+                    [times(&s.t)],
+                    rerun::Scalars::new(s.v.iter().copied()).columns_of_unit_batches()?,
+                )?;
+                s.t.clear();
+                s.v.clear();
+            }
+            Ok(())
+        };
+        for (k, w) in Wheel::ALL.iter().enumerate() {
+            for (i, (q, _, _)) in QUANTITIES.iter().enumerate() {
+                scalars(&format!("tires/{w}/{q}/truth"), &mut self.truth[k][i])?;
+                scalars(&format!("tires/{w}/{q}/estimate"), &mut self.estimate[k][i])?;
+            }
+            for f in Feature::ALL {
+                scalars(&format!("tires/{w}/features/{}", f.name()), &mut self.features[k][f.index()])?;
+            }
+            for (g, s) in self.gauge_names.iter().zip(self.strain[k].iter_mut()) {
+                scalars(&format!("tires/{w}/strain/{g}"), s)?;
+            }
+            let p = &mut self.wheel_pose[k];
+            if !p.t.is_empty() {
+                rec.send_columns(
+                    format!("world/car/wheels/{w}").as_str(),
+                    [times(&p.t)],
+                    rerun::Transform3D::update_fields()
+                        .with_many_translation(p.translation.drain(..))
+                        .with_many_quaternion(p.rotation.drain(..).map(rerun::Quaternion::from_xyzw))
+                        .columns_of_unit_batches()?,
+                )?;
+                p.t.clear();
+            }
+            for (j, kind) in ["truth", "estimate"].iter().enumerate() {
+                let a = &mut self.arrows[k][j];
+                if !a.t.is_empty() {
+                    rec.send_columns(
+                        format!("world/car/forces/{w}/{kind}").as_str(),
+                        [times(&a.t)],
+                        rerun::Arrows3D::update_fields()
+                            .with_origins(a.origin.drain(..))
+                            .with_vectors(a.vector.drain(..))
+                            .columns_of_unit_batches()?,
+                    )?;
+                    a.t.clear();
+                }
+            }
+        }
+        for (i, (name, _)) in CAR_SERIES.iter().enumerate() {
+            scalars(&format!("car/{name}"), &mut self.car[i])?;
+        }
+        let p = &mut self.car_pose;
+        if !p.t.is_empty() {
+            rec.send_columns(
+                "world/car",
+                [times(&p.t)],
+                rerun::Transform3D::update_fields()
+                    .with_many_translation(p.translation.drain(..))
+                    .with_many_quaternion(p.rotation.drain(..).map(rerun::Quaternion::from_xyzw))
+                    .columns_of_unit_batches()?,
+            )?;
+            p.t.clear();
+        }
+        if !self.traj_rows.is_empty() {
+            let t: Vec<f64> = self.traj_rows.iter().map(|r| r.0).collect();
+            rec.send_columns(
+                "world/trajectory",
+                [times(&t)],
+                rerun::LineStrips3D::update_fields()
+                    .with_strips(self.traj_rows.drain(..).map(|r| r.1))
+                    .columns_of_unit_batches()?,
+            )?;
+        }
+        Ok(())
+    }
+
+    fn text(&self, t: f64, level: &str, text: String) -> std::result::Result<(), rerun::RecordingStreamError> {
+        let Some(rec) = self.rec.as_ref() else { return Ok(()) };
+        rec.send_columns(
+            "verdicts",
+            [TimeColumn::new_duration_secs(TIMELINE, [t])],
+            rerun::TextLog::update_fields().with_text(text).with_level(level).columns_of_unit_batches()?,
+        )
+    }
+
+    /// Sends what is buffered, the full trajectory, flushes and closes the
+    /// stream (for a file: writes the footer). Idempotent.
+    fn close(&mut self) -> Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        self.closed = true;
+        if self.trajectory.len() > 1 {
+            self.traj_rows.push((self.last_t, self.trajectory.clone()));
+        }
+        let sent = self.send();
+        self.note(sent);
+        let Some(rec) = self.rec.take() else { return Ok(()) };
+        let flushed = match &self.sink {
+            Sink::File(_) => rec.flush_blocking(),
+            // A viewer that is gone must not hang the run.
+            _ => rec.flush_with_timeout(Duration::from_secs(10)),
+        };
+        rec.finalize_deferred_sinks();
+        drop(rec);
+        if let Err(e) = flushed {
+            let what = match &self.sink {
+                Sink::File(p) => format!("cannot write {}", p.display()),
+                Sink::Connect(url) => format!("viewer at {url} not reachable"),
+                Sink::Spawn => "spawned viewer not reachable".into(),
+            };
+            return Err(rr_err(&what, e));
+        }
+        match self.error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Closes the recording and reports any logging error.
+    pub fn commit(mut self) -> Result<()> {
+        self.close()
+    }
+}
+
+impl Drop for RerunRecorder {
+    fn drop(&mut self) {
+        // A run that ended early (error, panic unwinding) still leaves a
+        // recording with its footer.
+        let _ = self.close();
+    }
+}
+
+impl StepObserver for RerunRecorder {
+    fn begin(&mut self, info: &RunInfo<'_>) {
+        self.wheels = info.wheels;
+        self.cg_height = info.cg_height;
+        self.gauge_names = info.gauge_names.clone();
+        if self.log_strain {
+            self.strain = std::array::from_fn(|_| info.gauge_names.iter().map(|_| Series::default()).collect());
+        }
+        let r = self.log_static_all(info);
+        self.note(r);
+    }
+
+    fn wants_signals(&self) -> bool {
+        self.log_strain
+    }
+
+    fn signals(&mut self, wheel: Wheel, samples: Vec<(f64, Vec<f64>)>) {
+        let series = &mut self.strain[wheel.index()];
+        for (t, values) in samples {
+            for (s, v) in series.iter_mut().zip(values) {
+                s.push(t, v);
+            }
+        }
+    }
+
+    fn step(
+        &mut self,
+        car: &CarState,
+        _controls: &Controls,
+        tires: &[TireState; 4],
+        estimates: &[Option<Estimate>; 4],
+    ) {
+        let t = car.t;
+        self.last_t = t;
+        for k in 0..4 {
+            let s = &tires[k];
+            for (i, v) in [s.alpha.to_degrees(), s.fz, s.fx, s.fy].into_iter().enumerate() {
+                self.truth[k][i].push(t, v);
+            }
+            if let Some(e) = &estimates[k] {
+                for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
+                    self.estimate[k][i].push(t, v);
+                }
+            }
+        }
+        for (i, v) in [car.vx * 3.6, car.yaw_rate.to_degrees(), car.ay, car.steer_sw.to_degrees()]
+            .into_iter()
+            .enumerate()
+        {
+            self.car[i].push(t, v);
+        }
+
+        if t + 1e-9 >= self.next_3d {
+            // The next multiple of the period after t (no drift, no catch-up bursts).
+            self.next_3d = (((t + 1e-9) / self.period_3d).floor() + 1.0) * self.period_3d;
+            self.car_pose.t.push(t);
+            self.car_pose.translation.push(f32s(car.position));
+            self.car_pose.rotation.push(f32s(car.quaternion));
+            self.trajectory.push([car.position[0] as f32, car.position[1] as f32, 0.02]);
+            for k in 0..4 {
+                let g = self.wheels[k];
+                let s = &tires[k];
+                let q = qmul(axis_angle([0.0, 0.0, 1.0], s.steer), axis_angle([0.0, 1.0, 0.0], s.spin_angle));
+                let p = &mut self.wheel_pose[k];
+                p.t.push(t);
+                p.translation.push(f32s(g.centre));
+                p.rotation.push(f32s(q));
+                // Forces act at the contact patch, in the wheel frame turned by the steer angle.
+                let origin = f32s([g.centre[0], g.centre[1], -self.cg_height]);
+                let (sn, cs) = s.steer.sin_cos();
+                let to_car = |fx: f64, fy: f64, fz: f64| {
+                    f32s([(cs * fx - sn * fy) * FORCE_SCALE, (sn * fx + cs * fy) * FORCE_SCALE, fz * FORCE_SCALE])
+                };
+                let a = &mut self.arrows[k][0];
+                a.t.push(t);
+                a.origin.push(origin);
+                a.vector.push(to_car(s.fx, s.fy, s.fz));
+                if let Some(e) = &estimates[k] {
+                    let a = &mut self.arrows[k][1];
+                    a.t.push(t);
+                    a.origin.push(origin);
+                    a.vector.push(to_car(e.fx, e.fy, e.fz));
+                }
+            }
+        }
+        if t + 1e-9 >= self.next_traj && self.trajectory.len() > 1 {
+            self.next_traj = t + self.traj_every;
+            self.traj_rows.push((t, self.trajectory.clone()));
+        }
+        if t - self.last_flush >= self.flush_every {
+            self.last_flush = t;
+            let r = self.send();
+            self.note(r);
+        }
+    }
+
+    fn features(&mut self, f: &Features) {
+        for feat in Feature::ALL {
+            if let Some(v) = f.get(feat) {
+                self.features[f.wheel.index()][feat.index()].push(f.t, v);
+            }
+        }
+    }
+
+    fn finish(&mut self, summary: &RunSummary) -> Result<()> {
+        let level = if summary.cones_hit > 0 { rerun::TextLogLevel::WARN } else { rerun::TextLogLevel::INFO };
+        let r = self.text(self.last_t, level, super::summary_text(summary));
+        self.note(r);
+        if !summary.verdict.is_null() {
+            let v = serde_json::to_string_pretty(&summary.verdict).unwrap_or_default();
+            let r = self.text(self.last_t, rerun::TextLogLevel::INFO, format!("verdict:\n{v}"));
+            self.note(r);
+        }
+        self.close()
+    }
+
+    fn abort(&mut self, error: &Error) {
+        let r = self.text(self.last_t, rerun::TextLogLevel::ERROR, format!("run stopped: {error}"));
+        self.note(r);
+        // The caller's error is the one that matters; close quietly.
+        let _ = self.close();
+    }
+}
+
+/// File name of one sweep run's recording, e.g. `dlc_80kmh.rrd`.
+pub fn sweep_file_name(maneuver: &str, speed_kmh: f64) -> String {
+    let safe: String =
+        maneuver.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
+    format!("{safe}_{}kmh.rrd", crate::sweep::speed_key(speed_kmh))
+}
+
+/// Joins a sweep recording path.
+pub fn sweep_file(dir: &Path, maneuver: &str, speed_kmh: f64) -> PathBuf {
+    dir.join(sweep_file_name(maneuver, speed_kmh))
+}
+
+/// `itire bench --only rerun`: wall time of one DLC at 80 km/h without a
+/// recording, with `--rrd` (defaults) and with `--log-strain`, and the file
+/// sizes. The recordings go to a scratch folder that is removed afterwards.
+pub fn bench_rerun() -> String {
+    use std::fmt::Write as _;
+    let mut out = String::from("rerun recording, dlc at 80 km/h:\n");
+    let scenario = match crate::scenario::Scenario::load(
+        &crate::scenario::default_vehicle_path(),
+        &crate::scenario::maneuver_path("dlc"),
+        Some(80.0),
+        1,
+        None,
+    ) {
+        Ok(s) => s,
+        Err(e) => return format!("{out}  cannot load the scenario: {e}\n"),
+    };
+    let dir = std::env::temp_dir().join(format!("itire-bench-rerun-{}", std::process::id()));
+    let cases: [(&str, Option<RerunOptions>); 3] = [
+        ("no recording", None),
+        ("--rrd", Some(RerunOptions::file(dir.join("rrd.rrd")))),
+        ("--rrd --log-strain", Some(RerunOptions { log_strain: true, ..RerunOptions::file(dir.join("strain.rrd")) })),
+    ];
+    let mut base = f64::NAN;
+    for (name, opts) in cases {
+        let started = std::time::Instant::now();
+        let r = match &opts {
+            None => crate::cosim::run(&scenario, Default::default()).map(|_| ()),
+            Some(o) => RerunRecorder::create(o).and_then(|mut rec| {
+                crate::cosim::run(
+                    &scenario,
+                    crate::cosim::RunOptions { observer: Some(&mut rec), ..Default::default() },
+                )?;
+                rec.commit()
+            }),
+        };
+        let wall = started.elapsed().as_secs_f64();
+        if let Err(e) = r {
+            let _ = writeln!(out, "  {name:<20} failed: {e}");
+            continue;
+        }
+        if opts.is_none() {
+            base = wall;
+        }
+        let size = match opts.as_ref().map(|o| &o.sink) {
+            Some(Sink::File(p)) => std::fs::metadata(p).map(|m| format!("{:.2} MB", m.len() as f64 / 1e6)).unwrap_or_default(),
+            _ => "–".into(),
+        };
+        let _ = writeln!(out, "  {name:<20} {wall:>7.3} s  ×{:>5.2}  file {size}", wall / base);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    out
+}

@@ -1,0 +1,100 @@
+//! Independent check of the recordings with the official Python SDK / CLI
+//! (`rerun-sdk==0.36.3`, installed by `.ci/run` into `.venv-tools`):
+//! `rerun rrd verify` and `rerun.experimental.RrdReader` read them back.
+//! Skips loudly when the venv is absent locally; fails when CI lacks it.
+
+mod rerun_common;
+use itire::cosim::{self, RunOptions};
+use itire::record::rerun::{RerunOptions, RerunRecorder};
+use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
+use rerun_common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn venv_bin(name: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-tools/bin").join(name);
+    if p.is_file() {
+        return Some(p);
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{} missing: .ci/run should have installed rerun-sdk", p.display());
+    }
+    eprintln!("SKIPPED: {} not found (python3 -m venv .venv-tools && .venv-tools/bin/pip install \"rerun-sdk[datafusion]==0.36.3\")", p.display());
+    None
+}
+
+/// `rerun rrd verify`: rc 0 is not enough (an empty file gives rc 0 and
+/// "0 files verified"), so the "1 file verified" line is required.
+fn verify(rerun: &Path, file: &Path) -> Result<(), String> {
+    let out = Command::new(rerun).args(["rrd", "verify"]).arg(file).env("RERUN_ANALYTICS", "0").output().unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    if out.status.success() && text.lines().any(|l| l.trim_start().starts_with("1 file verified without error")) {
+        Ok(())
+    } else {
+        Err(format!("rc {:?}: {text}", out.status.code()))
+    }
+}
+
+fn short_lc(max_duration: f64) -> Scenario {
+    let mut s = Scenario::load(&default_vehicle_path(), &maneuver_path("lc"), Some(50.0), 1, None).unwrap();
+    s.settings.max_duration = max_duration;
+    s
+}
+
+const READER: &str = r#"
+import sys
+from rerun.experimental import RrdReader
+store = RrdReader(sys.argv[1]).stream().collect()
+tbl = store.reader("sim_time", contents="/tires/L1/fy/**").to_arrow_table()
+col = tbl.column("/tires/L1/fy/truth:Scalars:scalars").combine_chunks().flatten().to_pylist()
+print(len(col))
+print(repr(col[0]), repr(col[-1]), repr(sum(col)))
+"#;
+
+#[test]
+fn python_sdk_verifies_and_reads_the_recording() {
+    let (Some(rerun), Some(python)) = (venv_bin("rerun"), venv_bin("python")) else { return };
+    let dir = scratch("py");
+    let path = dir.join("lc.rrd");
+    let out = itire().args(["run", "lc", "--speed-kmh", "50", "--rrd"]).arg(&path).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    verify(&rerun, &path).expect("rerun rrd verify");
+
+    let out = Command::new(&python).arg("-c").arg(READER).arg(&path).output().unwrap();
+    assert!(out.status.success(), "python reader: {}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut lines = text.lines();
+    let n: usize = lines.next().unwrap().trim().parse().unwrap();
+    let nums: Vec<f64> = lines.next().unwrap().split_whitespace().map(|x| x.parse().unwrap()).collect();
+
+    // The same series through the Rust decoder: same count, ends and sum.
+    let r = read(&path);
+    let fy = r.values("/tires/L1/fy/truth");
+    assert_eq!(n, fy.len(), "python saw {n} samples, rust {}", fy.len());
+    assert_eq!(nums[0], fy[0]);
+    assert_eq!(nums[1], *fy.last().unwrap());
+    let sum: f64 = fy.iter().sum();
+    assert!((nums[2] - sum).abs() <= 1e-9 * sum.abs().max(1.0), "sum {} vs {sum}", nums[2]);
+}
+
+#[test]
+fn python_cli_verifies_an_interrupted_recording_and_rejects_a_truncated_one() {
+    let Some(rerun) = venv_bin("rerun") else { return };
+    let dir = scratch("pyabort");
+    let path = dir.join("abort.rrd");
+    let mut rec = RerunRecorder::create(&RerunOptions { log_strain: true, ..RerunOptions::file(&path) }).unwrap();
+    let result = cosim::run(&short_lc(0.3), RunOptions { observer: Some(&mut rec), ..Default::default() });
+    assert!(result.is_err());
+    drop(rec);
+    verify(&rerun, &path).expect("interrupted recording should verify");
+
+    // The check has teeth: without its tail the file fails, and an empty
+    // file (rc 0, "0 files verified") is not taken for a pass.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    assert!(verify(&rerun, &cut).is_err(), "a truncated file verified");
+    let empty = dir.join("empty.rrd");
+    std::fs::write(&empty, b"").unwrap();
+    assert!(verify(&rerun, &empty).is_err(), "an empty file verified");
+}
