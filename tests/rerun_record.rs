@@ -67,9 +67,22 @@ fn rrd_layout_and_values_match_the_csv() {
         assert_eq!(v, v_csv, "sample {i}: rrd {v} vs csv {v_csv}");
         assert!((*t_ns - (t * 1e9).round() as i64).abs() <= 1, "sample {i}: time {t_ns} ns vs {t} s");
     }
-    // The estimate series are held values once the estimator has run.
-    let est = r.values("/tires/L1/fy/estimate");
-    assert!(est.len() > fy.len() / 2, "estimate series too short: {}", est.len());
+    // The estimate is logged once per new value (a staircase in the viewer):
+    // holding each logged value reproduces the CSV's held column row for row.
+    let est = &r.scalars["/tires/L1/fy/estimate"];
+    assert!(est.len() > 50, "only {} estimates", est.len());
+    let est_csv: Vec<Option<f64>> = csv_text_column(&csv, "L1_est_fy");
+    let mut j = 0;
+    let mut held: Option<f64> = None;
+    for (i, (t, e_csv)) in t_csv.iter().zip(&est_csv).enumerate() {
+        let t_ns = (t * 1e9).round() as i64;
+        while j < est.len() && est[j].0 <= t_ns + 1 {
+            held = Some(est[j].1);
+            j += 1;
+        }
+        assert_eq!(held, *e_csv, "row {i} (t = {t} s): held estimate differs");
+    }
+    assert_eq!(j, est.len(), "estimates logged after the last step");
     // 3D at the default 100 Hz: about a tenth of the 1 kHz steps.
     let poses = r.timed_rows["/world/car"];
     let expect = fy.len() / 10;

@@ -166,6 +166,8 @@ pub struct RerunRecorder {
     trajectory: Vec<[f32; 3]>,
     /// Trajectory snapshots (t, points so far): the strip grows in the view.
     traj_rows: Vec<(f64, Vec<[f32; 3]>)>,
+    /// Passage time of the last estimate logged per wheel.
+    last_estimate: [f64; 4],
     error: Option<Error>,
     closed: bool,
 }
@@ -222,6 +224,7 @@ impl RerunRecorder {
             arrows: Default::default(),
             trajectory: Vec::new(),
             traj_rows: Vec::new(),
+            last_estimate: [f64::NAN; 4],
             error: None,
             closed: false,
         })
@@ -306,11 +309,18 @@ impl RerunRecorder {
             }
             for (q, sym, unit) in QUANTITIES {
                 for (kind, color) in [("truth", TRUTH_COLOR), ("estimate", ESTIMATE_COLOR)] {
+                    // The estimate is logged once per new value and held: a staircase.
+                    let mode = if kind == "truth" {
+                        rerun::components::InterpolationMode::Linear
+                    } else {
+                        rerun::components::InterpolationMode::StepAfter
+                    };
                     rec.log_static(
                         format!("tires/{w}/{q}/{kind}").as_str(),
                         &rerun::SeriesLines::new()
                             .with_names([format!("{w} {sym} {kind} [{unit}]")])
-                            .with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])]),
+                            .with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])])
+                            .with_interpolation_mode(mode),
                     )?;
                 }
             }
@@ -519,7 +529,12 @@ impl StepObserver for RerunRecorder {
             for (i, v) in [s.alpha.to_degrees(), s.fz, s.fx, s.fy].into_iter().enumerate() {
                 self.truth[k][i].push(t, v);
             }
-            if let Some(e) = &estimates[k] {
+            // Only new estimates (the viewer holds them: StepAfter); the held
+            // value at every step would double the file for no information.
+            if let Some(e) = &estimates[k]
+                && e.t.to_bits() != self.last_estimate[k].to_bits()
+            {
+                self.last_estimate[k] = e.t;
                 for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
                     self.estimate[k][i].push(t, v);
                 }

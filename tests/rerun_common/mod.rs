@@ -81,3 +81,17 @@ pub fn csv_column(path: &Path, name: &str) -> Vec<f64> {
     let i = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
     lines.map(|l| l.split(',').nth(i).unwrap().parse().unwrap()).collect()
 }
+
+/// Like [`csv_column`], with empty cells as `None`.
+pub fn csv_text_column(path: &Path, name: &str) -> Vec<Option<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| {
+            let cell = l.split(',').nth(i).unwrap();
+            (!cell.is_empty()).then(|| cell.parse().unwrap())
+        })
+        .collect()
+}
