@@ -297,19 +297,21 @@ pub fn run_recorded(
                     None => cosim::run(s, RunOptions { trace_every: spec.trace_every, ..Default::default() }),
                     Some(dir) => {
                         let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
-                        crate::record::rerun::RerunRecorder::create(&crate::record::rerun::RerunOptions::file(path))
-                            .and_then(|mut rec| {
-                                let r = cosim::run(
-                                    s,
-                                    RunOptions {
-                                        trace_every: spec.trace_every,
-                                        observer: Some(&mut rec),
-                                        ..Default::default()
-                                    },
-                                );
-                                rec.commit()?;
-                                r
-                            })
+                        crate::record::rerun::RerunRecorder::create(
+                            &crate::record::rerun::RerunOptions::file(path),
+                        )
+                        .and_then(|mut rec| {
+                            let r = cosim::run(
+                                s,
+                                RunOptions {
+                                    trace_every: spec.trace_every,
+                                    observer: Some(&mut rec),
+                                    ..Default::default()
+                                },
+                            );
+                            rec.commit()?;
+                            r
+                        })
                     }
                 };
                 if let Some(pb) = &bar {

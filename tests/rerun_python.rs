@@ -19,16 +19,25 @@ fn venv_bin(name: &str) -> Option<PathBuf> {
     if std::env::var("CI").is_ok_and(|v| v == "true") {
         panic!("{} missing: .ci/run should have installed rerun-sdk", p.display());
     }
-    eprintln!("SKIPPED: {} not found (python3 -m venv .venv-tools && .venv-tools/bin/pip install \"rerun-sdk[datafusion]==0.36.3\")", p.display());
+    // Written past the test harness's capture, so the skip shows in the log.
+    use std::io::Write as _;
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED: {} not found (python3 -m venv .venv-tools && .venv-tools/bin/pip install \"rerun-sdk[datafusion]==0.36.3\")",
+        p.display()
+    );
     None
 }
 
 /// `rerun rrd verify`: rc 0 is not enough (an empty file gives rc 0 and
 /// "0 files verified"), so the "1 file verified" line is required.
 fn verify(rerun: &Path, file: &Path) -> Result<(), String> {
-    let out = Command::new(rerun).args(["rrd", "verify"]).arg(file).env("RERUN_ANALYTICS", "0").output().unwrap();
+    let out =
+        Command::new(rerun).args(["rrd", "verify"]).arg(file).env("RERUN_ANALYTICS", "0").output().unwrap();
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    if out.status.success() && text.lines().any(|l| l.trim_start().starts_with("1 file verified without error")) {
+    if out.status.success()
+        && text.lines().any(|l| l.trim_start().starts_with("1 file verified without error"))
+    {
         Ok(())
     } else {
         Err(format!("rc {:?}: {text}", out.status.code()))
@@ -82,7 +91,8 @@ fn python_cli_verifies_an_interrupted_recording_and_rejects_a_truncated_one() {
     let Some(rerun) = venv_bin("rerun") else { return };
     let dir = scratch("pyabort");
     let path = dir.join("abort.rrd");
-    let mut rec = RerunRecorder::create(&RerunOptions { log_strain: true, ..RerunOptions::file(&path) }).unwrap();
+    let mut rec =
+        RerunRecorder::create(&RerunOptions { log_strain: true, ..RerunOptions::file(&path) }).unwrap();
     let result = cosim::run(&short_lc(0.3), RunOptions { observer: Some(&mut rec), ..Default::default() });
     assert!(result.is_err());
     drop(rec);
@@ -97,4 +107,52 @@ fn python_cli_verifies_an_interrupted_recording_and_rejects_a_truncated_one() {
     let empty = dir.join("empty.rrd");
     std::fs::write(&empty, b"").unwrap();
     assert!(verify(&rerun, &empty).is_err(), "an empty file verified");
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// Kills the headless viewer even when the test fails.
+struct Server(std::process::Child);
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn connect_streams_the_run_to_a_listening_viewer() {
+    let Some(rerun) = venv_bin("rerun") else { return };
+    let dir = scratch("connect");
+    let saved = dir.join("streamed.rrd");
+    let port = free_port();
+    // A headless gRPC receiver that writes what it gets to a file.
+    let server = Server(
+        Command::new(&rerun)
+            .args(["--bind", "127.0.0.1", "--port", &port.to_string(), "--save"])
+            .arg(&saved)
+            .env("RERUN_ANALYTICS", "0")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let started = std::time::Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(started.elapsed().as_secs() < 30, "the viewer did not start listening");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = itire().args(["run", "lc", "--speed-kmh", "50", "--connect", &url]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Everything was flushed to the viewer before itire exited; give the
+    // receiver a moment to write it, then stop it (its file has no footer).
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    drop(server);
+    let r = read(&saved);
+    let fy = r.values("/tires/L1/fy/truth");
+    assert!(fy.len() > 11_000, "the viewer got {} Fy samples", fy.len());
+    assert!(r.rows.contains_key("/world/car/wheels/R2"));
 }

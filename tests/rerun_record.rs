@@ -118,7 +118,9 @@ fn interrupted_run_leaves_a_finalized_recording() {
     let t_last = fy.last().unwrap().0 as f64 * 1e-9;
     assert!((0.39..=0.41).contains(&t_last), "last sample at {t_last} s");
     assert!(
-        r.texts.iter().any(|(e, t)| e == "/verdicts" && t.contains("run stopped") && t.contains("did not finish")),
+        r.texts
+            .iter()
+            .any(|(e, t)| e == "/verdicts" && t.contains("run stopped") && t.contains("did not finish")),
         "no error text: {:?}",
         r.texts
     );
@@ -133,10 +135,8 @@ fn dropped_recorder_still_writes_the_footer() {
         let mut rec = RerunRecorder::create(&RerunOptions::file(&path)).unwrap();
         let s = short_lc(0.2);
         // Drive the observer by hand, then drop it mid-run.
-        let _ = cosim::run(
-            &s,
-            RunOptions { observer: Some(&mut Forward(&mut rec, 100)), ..Default::default() },
-        );
+        let _ =
+            cosim::run(&s, RunOptions { observer: Some(&mut Forward(&mut rec, 100)), ..Default::default() });
     }
     let r = read(&path);
     assert!(r.footer);
@@ -193,7 +193,8 @@ fn rrd_rate_sets_the_3d_rate() {
     let dir = scratch("rate");
     let path = dir.join("rate.rrd");
     let s = short_lc(0.5);
-    let mut rec = RerunRecorder::create(&RerunOptions { rate_hz: 20.0, ..RerunOptions::file(&path) }).unwrap();
+    let mut rec =
+        RerunRecorder::create(&RerunOptions { rate_hz: 20.0, ..RerunOptions::file(&path) }).unwrap();
     let _ = cosim::run(&s, RunOptions { observer: Some(&mut rec), ..Default::default() });
     drop(rec);
     let r = read(&path);
@@ -233,6 +234,19 @@ fn spawn_without_a_display_is_a_clear_input_error() {
     let (code, err) = stderr_of(&["run", "lc", "--spawn"], true);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("display") && err.contains("DISPLAY"), "{err}");
+}
+
+#[test]
+fn connect_without_a_viewer_fails_fast_and_clearly() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let started = std::time::Instant::now();
+    let (code, err) = stderr_of(&["run", "lc", "--connect", &url], false);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no Rerun viewer is listening"), "{err}");
+    assert!(started.elapsed().as_secs() < 20, "took {:?}", started.elapsed());
+    let (code, err) = stderr_of(&["run", "lc", "--connect", "localhost:9876"], false);
+    assert_eq!(code, 2, "{err}");
 }
 
 #[test]

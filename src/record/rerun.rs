@@ -86,6 +86,31 @@ pub fn check_spawn() -> Result<()> {
     Ok(())
 }
 
+/// Is anything listening at the viewer URL? The SDK's gRPC sink blocks for
+/// good once its queue is full when nobody ever answers, so `--connect`
+/// checks first (2 s) and fails with a clear message instead of hanging.
+pub fn check_connect(url: &str) -> Result<()> {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let bad = |m: &str| Error::usage(format!("--connect {url}: {m}"));
+    let rest =
+        url.split_once("://").map(|(_, r)| r).ok_or_else(|| bad("expected rerun+http://HOST:PORT/proxy"))?;
+    let authority = rest.split('/').next().unwrap_or("");
+    let authority = if authority.contains(':') {
+        authority.to_string()
+    } else {
+        format!("{authority}:{}", rerun::DEFAULT_SERVER_PORT)
+    };
+    let addrs: Vec<_> =
+        authority.to_socket_addrs().map_err(|e| bad(&format!("cannot resolve {authority}: {e}")))?.collect();
+    if addrs.iter().any(|a| TcpStream::connect_timeout(a, Duration::from_secs(2)).is_ok()) {
+        Ok(())
+    } else {
+        Err(bad(&format!(
+            "no Rerun viewer is listening at {authority} (start one with `rerun`, or record with --rrd FILE)"
+        )))
+    }
+}
+
 fn rr_err(what: &str, e: impl std::fmt::Display) -> Error {
     Error::Other(format!("rerun: {what}: {e}"))
 }
@@ -188,9 +213,12 @@ impl RerunRecorder {
                 }
                 builder.save(path).map_err(|e| rr_err(&format!("cannot create {}", path.display()), e))?
             }
-            Sink::Connect(url) => builder
-                .connect_grpc_opts(url.clone())
-                .map_err(|e| Error::usage(format!("--connect {url}: {e}")))?,
+            Sink::Connect(url) => {
+                check_connect(url)?;
+                builder
+                    .connect_grpc_opts(url.clone())
+                    .map_err(|e| Error::usage(format!("--connect {url}: {e}")))?
+            }
             Sink::Spawn => {
                 check_spawn()?;
                 builder.spawn().map_err(|e| rr_err("cannot spawn a viewer", e))?
@@ -257,9 +285,9 @@ impl RerunRecorder {
                 course.centerline(0.5).into_iter().map(|[x, y]| [x as f32, y as f32, 0.005]).collect();
             rec.log_static(
                 "world/course/centerline",
-                &rerun::LineStrips3D::new([line]).with_radii([0.03]).with_colors([rerun::Color::from_rgb(
-                    120, 120, 255,
-                )]),
+                &rerun::LineStrips3D::new([line])
+                    .with_radii([0.03])
+                    .with_colors([rerun::Color::from_rgb(120, 120, 255)]),
             )?;
         }
         // Chassis box: from the front wheels' leading edge to the rear axle
@@ -433,7 +461,12 @@ impl RerunRecorder {
         Ok(())
     }
 
-    fn text(&self, t: f64, level: &str, text: String) -> std::result::Result<(), rerun::RecordingStreamError> {
+    fn text(
+        &self,
+        t: f64,
+        level: &str,
+        text: String,
+    ) -> std::result::Result<(), rerun::RecordingStreamError> {
         let Some(rec) = self.rec.as_ref() else { return Ok(()) };
         rec.send_columns(
             "verdicts",
@@ -456,12 +489,26 @@ impl RerunRecorder {
         self.note(sent);
         let Some(rec) = self.rec.take() else { return Ok(()) };
         let flushed = match &self.sink {
-            Sink::File(_) => rec.flush_blocking(),
-            // A viewer that is gone must not hang the run.
-            _ => rec.flush_with_timeout(Duration::from_secs(10)),
+            Sink::File(_) => {
+                let r = rec.flush_blocking();
+                // Writes the footer (and joins the writer) now, not at some later drop.
+                rec.finalize_deferred_sinks();
+                drop(rec);
+                r
+            }
+            // A viewer that went away must not hang the run: the SDK's gRPC
+            // sink would block forever in its drop, so a failed stream is
+            // leaked (its threads end with the process).
+            _ => {
+                let r = rec.flush_with_timeout(Duration::from_secs(10));
+                if r.is_ok() {
+                    drop(rec);
+                } else {
+                    std::mem::forget(rec);
+                }
+                r
+            }
         };
-        rec.finalize_deferred_sinks();
-        drop(rec);
         if let Err(e) = flushed {
             let what = match &self.sink {
                 Sink::File(p) => format!("cannot write {}", p.display()),
@@ -496,7 +543,8 @@ impl StepObserver for RerunRecorder {
         self.cg_height = info.cg_height;
         self.gauge_names = info.gauge_names.clone();
         if self.log_strain {
-            self.strain = std::array::from_fn(|_| info.gauge_names.iter().map(|_| Series::default()).collect());
+            self.strain =
+                std::array::from_fn(|_| info.gauge_names.iter().map(|_| Series::default()).collect());
         }
         let r = self.log_static_all(info);
         self.note(r);
@@ -566,7 +614,11 @@ impl StepObserver for RerunRecorder {
                 let origin = f32s([g.centre[0], g.centre[1], -self.cg_height]);
                 let (sn, cs) = s.steer.sin_cos();
                 let to_car = |fx: f64, fy: f64, fz: f64| {
-                    f32s([(cs * fx - sn * fy) * FORCE_SCALE, (sn * fx + cs * fy) * FORCE_SCALE, fz * FORCE_SCALE])
+                    f32s([
+                        (cs * fx - sn * fy) * FORCE_SCALE,
+                        (sn * fx + cs * fy) * FORCE_SCALE,
+                        fz * FORCE_SCALE,
+                    ])
                 };
                 let a = &mut self.arrows[k][0];
                 a.t.push(t);
@@ -651,7 +703,10 @@ pub fn bench_rerun() -> String {
     let cases: [(&str, Option<RerunOptions>); 3] = [
         ("no recording", None),
         ("--rrd", Some(RerunOptions::file(dir.join("rrd.rrd")))),
-        ("--rrd --log-strain", Some(RerunOptions { log_strain: true, ..RerunOptions::file(dir.join("strain.rrd")) })),
+        (
+            "--rrd --log-strain",
+            Some(RerunOptions { log_strain: true, ..RerunOptions::file(dir.join("strain.rrd")) }),
+        ),
     ];
     let mut base = f64::NAN;
     for (name, opts) in cases {
@@ -675,7 +730,9 @@ pub fn bench_rerun() -> String {
             base = wall;
         }
         let size = match opts.as_ref().map(|o| &o.sink) {
-            Some(Sink::File(p)) => std::fs::metadata(p).map(|m| format!("{:.2} MB", m.len() as f64 / 1e6)).unwrap_or_default(),
+            Some(Sink::File(p)) => {
+                std::fs::metadata(p).map(|m| format!("{:.2} MB", m.len() as f64 / 1e6)).unwrap_or_default()
+            }
             _ => "–".into(),
         };
         let _ = writeln!(out, "  {name:<20} {wall:>7.3} s  ×{:>5.2}  file {size}", wall / base);
