@@ -108,7 +108,7 @@ fn interrupted_run_leaves_a_finalized_recording() {
     let s = short_lc(0.4);
     let mut rec = RerunRecorder::create(&RerunOptions::file(&path)).unwrap();
     let result = cosim::run(&s, RunOptions { observer: Some(&mut rec), ..Default::default() });
-    let err = result.err().expect("the run should stop at max_duration");
+    let err = result.map(|_| ()).expect_err("the run should stop at max_duration");
     assert_eq!(err.exit_code(), 3, "{err}");
     drop(rec);
     let r = read(&path);
