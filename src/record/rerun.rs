@@ -500,7 +500,7 @@ impl RerunRecorder {
             // sink would block forever in its drop, so a failed stream is
             // leaked (its threads end with the process).
             _ => {
-                let r = rec.flush_with_timeout(Duration::from_secs(10));
+                let r = rec.flush_with_timeout(Duration::from_secs(60));
                 if r.is_ok() {
                     drop(rec);
                 } else {
