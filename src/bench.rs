@@ -1,17 +1,169 @@
-//! `itire bench`: where the time goes. Figures are printed as rates and as
-//! ratios against a baseline measured in the same process (real time for the
-//! simulations; the vehicle-only run for the in-the-loop costs).
+//! `itire bench`: where the time goes. Every figure is a rate or a ratio
+//! against a baseline measured in the same process: real time for the
+//! simulations, the vehicle-only run for the cost of the in-the-loop parts.
 
+use crate::cosim::{self, RunOptions};
 use crate::error::Result;
+use crate::estimator::cascade::Cascade;
+use crate::scenario::{AXLE_DIRS, Scenario, default_vehicle_path, maneuver_path};
+use crate::sweep::{self, SweepSpec};
+use crate::types::Feature;
+use crate::vehicle::{Controls, Vehicle, VehicleModel};
+use std::time::Instant;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
     /// Which benchmarks: all, vehicle, run, sweep, tire, sensor, fuzzy (comma separated).
     #[arg(long, value_delimiter = ',', default_value = "all")]
     pub only: Vec<String>,
+    /// Repetitions of each timed run (the best is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+}
+
+fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..n.max(1) {
+        let t0 = Instant::now();
+        let out = f();
+        best = best.min(t0.elapsed().as_secs_f64());
+        last = Some(out);
+    }
+    (best, last.expect("at least one run"))
+}
+
+/// Peak resident memory of this process [MiB] (Linux), if known.
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// 10 s of driving the car alone (no sensors) at the default 1 ms step: a
+/// 0.5 Hz steering sine at 80 km/h. Returns the wall time [s].
+pub fn vehicle_10s() -> Result<f64> {
+    let model = VehicleModel::load(&default_vehicle_path())?;
+    let mut err = None;
+    let (t, _) = best_of(3, || {
+        let mut car = Vehicle::new(model.clone(), 1e-3);
+        car.reset(0.0, 0.0, 0.0, 80.0 / 3.6);
+        for i in 0..10_000 {
+            let t = i as f64 * 1e-3;
+            let sw = 0.3 * (std::f64::consts::TAU * 0.5 * t).sin();
+            if let Err(e) = car.step(Controls { steer_sw: sw, throttle: 0.1, brake: 0.0 }) {
+                err = Some(e);
+                break;
+            }
+        }
+    });
+    match err {
+        Some(e) => Err(e),
+        None => Ok(t),
+    }
 }
 
 pub fn run(a: &BenchArgs) -> Result<()> {
-    let _ = a;
+    let want = |k: &str| a.only.iter().any(|o| o == "all" || o == k);
+    println!(
+        "# itire bench ({} logical cores)\n",
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    let mut vehicle_rtf = None;
+    if want("vehicle") || want("run") {
+        let t = vehicle_10s()?;
+        vehicle_rtf = Some(10.0 / t);
+        println!(
+            "vehicle alone, 10 s of driving at 1 ms: {:.1} ms wall, {:.0}× real time",
+            t * 1e3,
+            10.0 / t
+        );
+    }
+    if want("tire") {
+        println!("Magic Formula combined-slip evaluation: {:.0} ns", crate::tire::mf::bench_eval(200_000));
+    }
+    if want("sensor") {
+        let (samples, passages) = crate::sensor::bench_throughput(10.0);
+        println!(
+            "sensor chain (1 tire, 3 gauges, 20 kHz, 80 km/h): {:.1} M gauge samples/s, {:.0} passages/s \
+             ({:.0}× real time for 4 tires)",
+            samples / 1e6,
+            passages,
+            samples / 240_000.0
+        );
+    }
+    if want("fuzzy") {
+        let dir =
+            VehicleModel::load(&default_vehicle_path())?.base_dir.join("f3/estimator").join(AXLE_DIRS[0]);
+        let cascade = Cascade::load(&dir)?;
+        let mut scratch = cascade.scratches();
+        let mut x = [0.0; Feature::COUNT];
+        let n = 20_000;
+        let (t, _) = best_of(a.repeat, || {
+            let mut acc = 0.0;
+            for k in 0..n {
+                // Sweep the features across their calibrated ranges.
+                let u = (k as f64 + 0.5) / n as f64;
+                for (i, v) in x.iter_mut().enumerate() {
+                    *v = 100.0 * (u * (i as f64 + 1.0)).sin() + 400.0 * i as f64;
+                }
+                acc += cascade.evaluate(&x, &mut scratch).0[0];
+            }
+            std::hint::black_box(acc)
+        });
+        println!("full cascade (4 blocks, exact centroid): {:.2} µs per estimate", t / n as f64 * 1e6);
+        for (b, bm) in cascade.manifest.blocks.iter().enumerate() {
+            let engine = crate::estimator::fuzzy::load(&dir.join(&bm.file))?;
+            let rows = crate::estimator::fuzzy::random_rows(&engine, 5000, 7 + b as u64);
+            let ns = crate::estimator::fuzzy::bench_block(&engine, &rows, a.repeat);
+            println!(
+                "  block {} ({} rules): {:.0} ns per inference",
+                bm.def.output.name(),
+                engine.def().rules.len(),
+                ns
+            );
+        }
+    }
+    if want("run") {
+        println!("\none scenario in the loop (4 tires × 3 gauges at 20 kHz, estimator on every passage):");
+        for m in ["dlc", "lc", "swd"] {
+            let s = Scenario::load(&default_vehicle_path(), &maneuver_path(m), Some(80.0), 1, None)?;
+            let mut duration = 0.0;
+            let (t, r) = best_of(a.repeat, || cosim::run(&s, RunOptions::default()));
+            if let Ok(r) = &r {
+                duration = r.summary.duration_s;
+            }
+            r?;
+            let rtf = duration / t;
+            let ratio = vehicle_rtf.map(|v| v / rtf).unwrap_or(f64::NAN);
+            println!(
+                "  {m} 80 km/h: {duration:.2} s simulated in {:.0} ms → {rtf:.0}× real time ({ratio:.1}× the vehicle alone)",
+                t * 1e3
+            );
+        }
+    }
+    if want("sweep") {
+        let spec = SweepSpec {
+            maneuvers: vec!["dlc".into(), "lc".into(), "swd".into()],
+            speeds_kmh: vec![30.0, 50.0, 80.0],
+            vehicle: default_vehicle_path(),
+            seed: 1,
+            sensor_preset: None,
+            shard: None,
+            trace_every: None,
+        };
+        let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let (t, r) = best_of(a.repeat, || sweep::run(&spec, jobs, false));
+        let r = r?;
+        let simulated: f64 = r.report.runs.iter().filter_map(|x| x.summary["duration_s"].as_f64()).sum();
+        println!(
+            "\ndefault sweep (9 runs, {simulated:.0} s simulated) on {jobs} threads: {t:.2} s wall ({:.0}× real time)",
+            simulated / t
+        );
+    }
+    if let Some(m) = peak_rss_mib() {
+        println!("\npeak resident memory of this process: {m:.0} MiB");
+    }
     Ok(())
 }

@@ -254,7 +254,14 @@ fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
 /// That is linear in the cₖ, so they are solved for exactly: ridge least
 /// squares on the calibration data, pulled toward the Wang–Mendel centres
 /// where the data say little.
-fn fit_consequents(def: &EngineDef, terms: &[usize], half_width: f64, cols: &[Vec<f64>], ys: &[f64], ridge: f64) -> Result<EngineDef> {
+fn fit_consequents(
+    def: &EngineDef,
+    terms: &[usize],
+    half_width: f64,
+    cols: &[Vec<f64>],
+    ys: &[f64],
+    ridge: f64,
+) -> Result<EngineDef> {
     use crate::estimator::fuzzy::{NoRule, SNorm, TNorm, Term};
     use nalgebra::{DMatrix, DVector};
     let n_in = terms.len();
@@ -346,7 +353,9 @@ fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
     let c = &row.condition;
     let peak = all
         .iter()
-        .filter(|r| r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa)
+        .filter(|r| {
+            r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa
+        })
         .map(|r| r.fy.abs())
         .fold(0.0, f64::max);
     row.fy.abs() <= max * peak
@@ -436,7 +445,8 @@ pub fn learn_cascade(
         let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
         let mut engine_def = learned.engine.def().clone();
         if settings.fit_consequents {
-            engine_def = fit_consequents(&engine_def, &ls.input_terms, CONSEQUENT_HALF_WIDTH, &cols, &ys, RIDGE)?;
+            engine_def =
+                fit_consequents(&engine_def, &ls.input_terms, CONSEQUENT_HALF_WIDTH, &cols, &ys, RIDGE)?;
         }
         engine_def.name = format!("{}_block", def.output.name());
         blocks.push(BlockManifest {

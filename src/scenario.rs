@@ -66,6 +66,24 @@ pub fn sensor_config(
     Ok(config)
 }
 
+/// Loads a calibrated cascade once per process (a sweep builds many
+/// scenarios from the same files; the blocks are read-only once loaded).
+fn cached_cascade(dir: &Path) -> Result<Arc<Cascade>> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Cascade>>>> = OnceLock::new();
+    let key = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(c) = cache.lock().ok().and_then(|m| m.get(&key).cloned()) {
+        return Ok(c);
+    }
+    let c = Arc::new(Cascade::load(dir)?);
+    if let Ok(mut m) = cache.lock() {
+        m.insert(key, Arc::clone(&c));
+    }
+    Ok(c)
+}
+
 /// Sub-folders of a vehicle's estimator folder: one calibration per axle's
 /// tire (the car runs different front and rear tires).
 pub const AXLE_DIRS: [&str; 2] = ["front", "rear"];
@@ -137,7 +155,7 @@ impl Scenario {
                 let front = dir.join(AXLE_DIRS[0]);
                 let rear = dir.join(AXLE_DIRS[1]);
                 if front.join(MANIFEST).exists() && rear.join(MANIFEST).exists() {
-                    Some([Arc::new(Cascade::load(&front)?), Arc::new(Cascade::load(&rear)?)])
+                    Some([cached_cascade(&front)?, cached_cascade(&rear)?])
                 } else {
                     None
                 }

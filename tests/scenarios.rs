@@ -25,7 +25,11 @@ fn the_car_drives_every_course_without_hitting_a_cone() {
         assert_eq!(r.summary.cones_hit, 0, "{m} at {v} km/h: {} cones hit", r.summary.cones_hit);
         assert!(r.summary.verdict["finished"].as_bool().unwrap_or(false), "{m} at {v} km/h did not finish");
         // The speed controller holds the entry speed within 3 km/h.
-        assert!(r.summary.min_speed_kmh > v - 3.0 && r.summary.max_speed_kmh < v + 3.0, "{m} {v}: {:?}", r.summary);
+        assert!(
+            r.summary.min_speed_kmh > v - 3.0 && r.summary.max_speed_kmh < v + 3.0,
+            "{m} {v}: {:?}",
+            r.summary
+        );
     }
 }
 
@@ -71,7 +75,10 @@ fn same_scenario_same_seed_gives_bit_identical_csv() {
         let dir = base.join(format!("run{k}"));
         let out = itire(&["run", "lc", "--speed-kmh", "50", "--seed", "7", "--out", dir.to_str().unwrap()]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        files.push((std::fs::read(dir.join("timeseries.csv")).unwrap(), std::fs::read(dir.join("features.csv")).unwrap()));
+        files.push((
+            std::fs::read(dir.join("timeseries.csv")).unwrap(),
+            std::fs::read(dir.join("features.csv")).unwrap(),
+        ));
     }
     assert!(files[0].0.len() > 100_000);
     assert!(files[0] == files[1], "two runs with the same seed differ");
@@ -95,7 +102,11 @@ fn bad_maneuver_files_exit_2_naming_the_field() {
     let dir = std::env::temp_dir().join(format!("itire-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("bad.toml");
-    let text = std::fs::read_to_string(maneuver_path("lc")).unwrap().replacen("[course]", "[course]\nlead_in_mm = 3.0", 1);
+    let text = std::fs::read_to_string(maneuver_path("lc")).unwrap().replacen(
+        "[course]",
+        "[course]\nlead_in_mm = 3.0",
+        1,
+    );
     std::fs::write(&path, text).unwrap();
     let out = itire(&["run", path.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));

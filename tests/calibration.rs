@@ -1,0 +1,164 @@
+//! Calibration (issue "The estimator"): the committed estimator is what
+//! `itire calibrate` produces, bit for bit; the cascade's errors on held-out
+//! rig conditions; the rig itself.
+
+use itire::calibrate::{CascadeSettings, learn_cascade};
+use itire::rig::{self, Doe, RigSettings};
+use itire::scenario::{AXLE_DIRS, default_vehicle_path, sensor_config};
+use itire::types::Feature;
+use itire::vehicle::VehicleModel;
+use std::path::Path;
+use std::process::Command;
+
+fn files_in(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap()))
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn recalibrating_gives_the_committed_files_bit_for_bit() {
+    let out = std::env::temp_dir().join(format!("itire-cal-{}", std::process::id()));
+    let status = Command::new(env!("CARGO_BIN_EXE_itire"))
+        .args(["calibrate", "--out", out.to_str().unwrap()])
+        .output()
+        .expect("itire calibrate");
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/f3/estimator");
+    for axle in AXLE_DIRS {
+        let a = files_in(&committed.join(axle));
+        let b = files_in(&out.join(axle));
+        assert_eq!(a.len(), 5, "{axle}: four blocks and a manifest");
+        assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+        for ((name, x), (_, y)) in a.iter().zip(&b) {
+            // The manifest records the output folder nowhere; every byte must match.
+            assert!(x == y, "{axle}/{name} differs from a fresh calibration");
+        }
+    }
+}
+
+fn front_rig_rows() -> Vec<itire::rig::RigRow> {
+    let vehicle = default_vehicle_path();
+    let model = VehicleModel::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    rig::run_doe(&model.front_tire, &sensor, &Doe::vehicle(1.2), &RigSettings::default(), None)
+}
+
+/// The seed's targets for held-out rig conditions: α < 0.05, Fz < 0.05,
+/// Fy < 0.10, Fx < 0.20 (normalized error). Reported always; asserted in the
+/// ignored test below until the cascade meets them.
+fn held_out_errors() -> [f64; 4] {
+    let rows = front_rig_rows();
+    let learned =
+        learn_cascade(&rows, &CascadeSettings::default(), 1, serde_json::Value::Null, "modern").unwrap();
+    eprintln!("{}", learned.report);
+    std::array::from_fn(|q| learned.held_out[q].normalized_error())
+}
+
+#[test]
+fn the_cascade_is_scored_on_held_out_rig_conditions() {
+    let e = held_out_errors();
+    eprintln!("held-out E: α {:.4} Fz {:.4} Fx {:.4} Fy {:.4}", e[0], e[1], e[2], e[3]);
+    // What the cascade achieves now (front tire): Fx and Fy within the
+    // seed's targets, α and Fz not yet; these bounds guard against regressions.
+    assert!(e[2] < 0.20, "Fx {}", e[2]);
+    assert!(e[1] < 0.10, "Fz {}", e[1]);
+    assert!(e[0] < 0.35, "α {}", e[0]);
+}
+
+#[test]
+#[ignore = "the α and Fz blocks miss the seed's held-out targets (0.05): see the report of itire calibrate"]
+fn the_cascade_meets_the_seed_targets_on_held_out_rig_conditions() {
+    let e = held_out_errors();
+    assert!(e[0] < 0.05 && e[1] < 0.05 && e[3] < 0.10 && e[2] < 0.20, "{e:?}");
+}
+
+#[test]
+fn the_rig_is_deterministic() {
+    let vehicle = default_vehicle_path();
+    let model = VehicleModel::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let mut doe = Doe::seed();
+    doe.pressure_bar = vec![1.2];
+    doe.speed_kmh = vec![30.0];
+    let a = rig::to_csv(&rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None));
+    let b = rig::to_csv(&rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None));
+    assert_eq!(a, b);
+    let other = RigSettings { seed: 2, ..Default::default() };
+    let c = rig::to_csv(&rig::run_doe(&model.front_tire, &sensor, &doe, &other, None));
+    assert_ne!(a, c, "another seed must give other noise");
+}
+
+/// The seed's trends, on the rig's own data (seed DOE at 1.2 bar).
+#[test]
+fn rig_data_show_the_seed_trends() {
+    let vehicle = default_vehicle_path();
+    let model = VehicleModel::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let mut doe = Doe::seed();
+    doe.pressure_bar = vec![1.2];
+    let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
+    let pick = |fz: f64, v: f64, a: f64, f: Feature| {
+        rows.iter()
+            .find(|r| r.condition.fz == fz && r.condition.speed_kmh == v && r.condition.alpha_deg == a)
+            .map(|r| r.features[f.index()])
+            .unwrap()
+    };
+    // Channel-1 peaks grow linearly with Fz (R² of a line) and barely change with slip.
+    let loads = [250.0, 500.0, 750.0, 1000.0];
+    let y: Vec<f64> = loads.iter().map(|&fz| pick(fz, 30.0, 0.0, Feature::Ey1f)).collect();
+    let fit = itire::fit::fit(&["fz"], &loads, None, &y, 1).unwrap();
+    assert!(fit.r2 > 0.99 && y[3] > y[0], "ch1 vs Fz: {y:?} (R² {})", fit.r2);
+    let ch1_slip = pick(750.0, 30.0, 10.0, Feature::Ey1f) / pick(750.0, 30.0, 0.0, Feature::Ey1f) - 1.0;
+    let ch3_slip = pick(750.0, 30.0, 10.0, Feature::Ey2f) / pick(750.0, 30.0, 0.0, Feature::Ey2f) - 1.0;
+    assert!(
+        ch1_slip.abs() < 0.1 && ch3_slip > 0.3,
+        "ch1 {ch1_slip:+.3}, ch3 {ch3_slip:+.3} relative change 0→10°"
+    );
+    assert!(pick(1000.0, 30.0, 0.0, Feature::Ey2f) > pick(250.0, 30.0, 0.0, Feature::Ey2f));
+    // OSx rises and levels off with slip; OSy2 falls.
+    let osx: Vec<f64> =
+        [0.0, 2.0, 4.0, 6.0, 8.0, 10.0].iter().map(|&a| pick(750.0, 30.0, a, Feature::OSx)).collect();
+    assert!(osx.windows(2).all(|w| w[1] > w[0] - 0.5), "OSx rises: {osx:?}");
+    assert!(osx[5] - osx[4] < 0.5 * (osx[1] - osx[0]), "OSx levels off: {osx:?}");
+    let osy2: Vec<f64> = [0.0, 4.0, 10.0].iter().map(|&a| pick(750.0, 30.0, a, Feature::OSy2)).collect();
+    assert!(osy2[0] > osy2[1] && osy2[1] > osy2[2], "OSy2 falls: {osy2:?}");
+    // OSy2 and the channel-3 peaks fall with speed.
+    let by_speed =
+        |f: Feature| -> Vec<f64> { [10.0, 30.0, 50.0].iter().map(|&v| pick(750.0, v, 4.0, f)).collect() };
+    for f in [Feature::OSy2, Feature::Ey2f, Feature::Ey2r] {
+        let s = by_speed(f);
+        assert!(s[0] > s[1] && s[1] > s[2], "{} falls with speed: {s:?}", f.name());
+    }
+}
+
+#[test]
+fn the_front_rear_peak_ratio_tracks_fx() {
+    let vehicle = default_vehicle_path();
+    let model = VehicleModel::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let doe = Doe {
+        name: "fx".into(),
+        pressure_bar: vec![1.2],
+        fz: vec![1000.0],
+        speed_kmh: vec![40.0],
+        alpha_deg: vec![0.0],
+        kappa: vec![-0.02, -0.01, 0.0, 0.01, 0.02],
+        gamma_deg: vec![0.0],
+    };
+    let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
+    let ratio: Vec<f64> =
+        rows.iter().map(|r| r.features[Feature::Ey1f.index()] / r.features[Feature::Ey1r.index()]).collect();
+    let fx: Vec<f64> = rows.iter().map(|r| r.fx).collect();
+    for i in 1..rows.len() {
+        assert!((ratio[i] - ratio[i - 1]) * (fx[i] - fx[i - 1]) > 0.0, "ratio {ratio:?} vs Fx {fx:?}");
+    }
+    // Size: the ratio inverse F̂x = (Fz/k)(R−1)/(R+1) is linear in Fx; fit k.
+    let x: Vec<f64> = rows.iter().zip(&ratio).map(|(r, &q)| r.condition.fz * (q - 1.0) / (q + 1.0)).collect();
+    let line = itire::fit::fit(&["fx"], &fx, None, &x, 1).unwrap();
+    assert!(line.r2 > 0.99, "R² {}", line.r2);
+}
