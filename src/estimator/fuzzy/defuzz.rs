@@ -328,6 +328,30 @@ fn shape([a, x1, x2, d]: [f64; 4], top: f64, [sr, sf]: [f64; 2], lo: f64, hi: f6
     (ar, mo)
 }
 
+/// Exact area and moment of `Σ_k implication(α_k, T_k)` over `[lo, hi]`
+/// (unbounded-sum aggregation): the integral of a sum is the sum of the
+/// integrals, so each implied term is integrated on its own in closed form
+/// ("centre of sums"), in O(contributions) and without sorting.
+pub(crate) fn sum_integrals(
+    lo: f64,
+    hi: f64,
+    contributions: impl Iterator<Item = ([f64; 4], f64, f64)>,
+    imp: TNorm,
+) -> (f64, f64) {
+    let (mut area, mut moment) = (0.0, 0.0);
+    for (tz, h, alpha) in contributions {
+        if alpha <= 0.0 || h <= 0.0 {
+            continue;
+        }
+        let t = ChainTerm::new(tz, h);
+        let (top, sr, sf, x1, x2) = t.implied(alpha, imp);
+        let (a, m) = shape([t.a, x1, x2, t.d], top, [sr, sf], lo, hi);
+        area += a;
+        moment += m;
+    }
+    (area, moment)
+}
+
 /// Exact area and moment of `max_k implication(α_k, T_k)` over `[lo, hi]`
 /// for a chain of terms (max aggregation), in closed form and without
 /// sorting: with at most two terms non-zero anywhere,

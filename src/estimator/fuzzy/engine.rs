@@ -147,6 +147,8 @@ pub struct Scratch {
     alpha: Vec<f64>,
     /// Non-max aggregation: every fired `(output, term, degree)`, in rule order.
     contrib: Vec<(u32, u32, f64)>,
+    /// Slots of `alpha` set by the last inference.
+    touched: Vec<u32>,
     /// Per output: active term ids (max aggregation) for sampled modes.
     terms_on: Vec<u32>,
     pieces: Vec<Piece>,
@@ -310,6 +312,7 @@ impl Engine {
             pdeg: vec![0.0; self.n_inputs()],
             alpha: vec![0.0; n_out_terms],
             contrib: Vec::with_capacity(contrib),
+            touched: Vec::with_capacity(max_out_terms),
             terms_on: Vec::with_capacity(max_out_terms),
             pieces: Vec::with_capacity(max_pieces),
             pts: Vec::with_capacity(2 + 2 * max_pieces + crossings),
@@ -327,7 +330,11 @@ impl Engine {
         assert_eq!(inputs.len(), self.n_inputs(), "wrong number of inputs");
         assert_eq!(out.len(), self.n_outputs(), "wrong number of outputs");
         self.fuzzify(inputs, s);
-        s.alpha.iter_mut().for_each(|a| *a = 0.0);
+        // Only the slots the last inference set (cost independent of the term count).
+        for &slot in &s.touched {
+            s.alpha[slot as usize] = 0.0;
+        }
+        s.touched.clear();
         s.contrib.clear();
         if self.table.is_some() {
             self.activate_table(s);
@@ -421,6 +428,9 @@ impl Engine {
             }
             if c.max {
                 let a = &mut s.alpha[c.slot as usize];
+                if *a == 0.0 {
+                    s.touched.push(c.slot);
+                }
                 *a = a.max(degree);
             } else {
                 s.contrib.push((c.out, c.term, degree));
@@ -508,6 +518,19 @@ impl Engine {
                     hi,
                     &self.out_chain_terms[off..off + n],
                     &s.alpha[off..off + n],
+                    imp,
+                )
+            }
+            Defuzz::Exact if var.aggregation == SNorm::Sum => {
+                let terms = &var.terms;
+                let tz = &self.out_tz;
+                defuzz::sum_integrals(
+                    lo,
+                    hi,
+                    s.contrib.iter().filter(|c| c.0 as usize == o).map(|&(_, t, a)| {
+                        let t = t as usize;
+                        (tz[off + t].expect("validated: exact needs linear terms"), terms[t].height, a)
+                    }),
                     imp,
                 )
             }
