@@ -312,7 +312,7 @@ impl Engine {
             pdeg: vec![0.0; self.n_inputs()],
             alpha: vec![0.0; n_out_terms],
             contrib: Vec::with_capacity(contrib),
-            touched: Vec::with_capacity(max_out_terms),
+            touched: Vec::with_capacity(n_out_terms),
             terms_on: Vec::with_capacity(max_out_terms),
             pieces: Vec::with_capacity(max_pieces),
             pts: Vec::with_capacity(2 + 2 * max_pieces + crossings),
