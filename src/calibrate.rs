@@ -50,6 +50,10 @@ pub struct CalibrateArgs {
     /// Use this rig CSV instead of running the rig.
     #[arg(long)]
     pub rig: Option<PathBuf>,
+    /// Sensor preset of the DAQ to calibrate for (default: the vehicle's);
+    /// another preset's estimator goes to `<estimator dir>-<preset>`.
+    #[arg(long)]
+    pub sensor: Option<String>,
     /// Output folder (default: the vehicle's estimator folder).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -575,11 +579,15 @@ pub fn span_check(
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let model = VehicleModel::load(&vehicle)?;
-    let sensor = sensor_of(&vehicle, &model)?;
+    let sensor = crate::scenario::sensor_config(&vehicle, &model.config.sensor, a.sensor.as_deref())?;
     let out = match &a.out {
         Some(o) => o.clone(),
         None => match &model.config.estimator {
-            Some(e) => model.base_dir.join(&e.dir),
+            Some(e) => crate::scenario::estimator_dir(
+                &model.base_dir.join(&e.dir),
+                &model.config.sensor,
+                a.sensor.as_deref(),
+            ),
             None => PathBuf::from("out/estimator"),
         },
     };

@@ -189,7 +189,7 @@ pub fn run_condition(
     let mut sum2 = [0.0; Feature::COUNT];
     let mut n = [0usize; Feature::COUNT];
     let mut count = 0;
-    for f in passages.iter().filter(|f| f.t > settle && f.quality.is_ok()) {
+    for f in passages.iter().filter(|f| f.t > settle && f.quality.is_fault_free()) {
         count += 1;
         for feat in Feature::ALL {
             if let Some(x) = f.get(feat) {

@@ -66,6 +66,20 @@ pub fn sensor_config(
     Ok(config)
 }
 
+/// The estimator folder for a sensor preset: the vehicle's own folder for the
+/// preset its `[sensor]` table names (default `modern`); `<dir>-<preset>`
+/// for another one (an estimator is calibrated for one DAQ).
+pub fn estimator_dir(dir: &Path, sensor_table: &toml::Table, preset: Option<&str>) -> PathBuf {
+    let own = sensor_table.get("preset").and_then(|v| v.as_str()).unwrap_or("modern");
+    match preset {
+        Some(p) if p != own => {
+            let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            dir.with_file_name(format!("{name}-{p}"))
+        }
+        _ => dir.to_path_buf(),
+    }
+}
+
 /// Loads a calibrated cascade once per process (a sweep builds many
 /// scenarios from the same files; the blocks are read-only once loaded).
 fn cached_cascade(dir: &Path) -> Result<Arc<Cascade>> {
@@ -151,7 +165,7 @@ impl Scenario {
         let sensor = sensor_config(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
         let estimator = match &vehicle.config.estimator {
             Some(e) => {
-                let dir = vehicle.base_dir.join(&e.dir);
+                let dir = estimator_dir(&vehicle.base_dir.join(&e.dir), &vehicle.config.sensor, sensor_preset);
                 let front = dir.join(AXLE_DIRS[0]);
                 let rear = dir.join(AXLE_DIRS[1]);
                 if front.join(MANIFEST).exists() && rear.join(MANIFEST).exists() {

@@ -171,6 +171,11 @@ impl Quality {
     pub fn is_ok(self) -> bool {
         self.0 == 0
     }
+    /// No fault was seen: the values are usable, perhaps with a caveat
+    /// (e.g. FEW_SAMPLES at 1 kHz, a repaired spike is still a FAULT).
+    pub fn is_fault_free(self) -> bool {
+        self.0 & (Quality::FAULT.0 | Quality::DROPOUT.0 | Quality::SATURATED.0 | Quality::STUCK.0) == 0
+    }
     pub fn insert(&mut self, other: Quality) {
         self.0 |= other.0;
     }

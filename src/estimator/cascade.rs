@@ -253,15 +253,17 @@ impl WheelEstimator {
 
     /// Takes one passage; returns a new estimate once every feature has been seen.
     pub fn consume(&mut self, f: &Features) -> Option<Estimate> {
-        let mut flagged = Quality::OK;
-        for feat in Feature::ALL {
-            if let Some(v) = f.get(feat) {
-                if f.quality.is_ok() {
+        // A faulty passage is dropped whole; one with a caveat (too few
+        // samples in the patch) is used and its flag carried to the estimate.
+        let mut flagged = Quality(f.quality.0 & Quality::FEW_SAMPLES.0);
+        if f.quality.is_fault_free() {
+            for feat in Feature::ALL {
+                if let Some(v) = f.get(feat) {
                     self.latest[feat.index()] = v * self.scale[feat.index()];
-                } else {
-                    flagged.insert(Quality::FAULT);
                 }
             }
+        } else {
+            flagged.insert(Quality::FAULT);
         }
         if self.latest.iter().any(|v| !v.is_finite()) {
             return None;
