@@ -165,7 +165,8 @@ impl Scenario {
         let sensor = sensor_config(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
         let estimator = match &vehicle.config.estimator {
             Some(e) => {
-                let dir = estimator_dir(&vehicle.base_dir.join(&e.dir), &vehicle.config.sensor, sensor_preset);
+                let dir =
+                    estimator_dir(&vehicle.base_dir.join(&e.dir), &vehicle.config.sensor, sensor_preset);
                 let front = dir.join(AXLE_DIRS[0]);
                 let rear = dir.join(AXLE_DIRS[1]);
                 if front.join(MANIFEST).exists() && rear.join(MANIFEST).exists() {

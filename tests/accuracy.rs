@@ -22,6 +22,35 @@ fn spec(preset: Option<&str>) -> SweepSpec {
     }
 }
 
+/// Regression gates: the current accuracy (the worst wheel per speed and
+/// quantity, measured when these were set) plus 20 %. They fail when an
+/// estimate gets worse; the seed's floors are the goal (ignored test above).
+/// Order: α, Fz, Fx, Fy.
+const REGRESSION_MODERN: [(&str, [f64; 4]); 3] =
+    [("30", [2.35, 1.80, 3.75, 1.50]), ("50", [0.80, 0.66, 2.10, 0.56]), ("80", [0.43, 0.78, 1.50, 0.54])];
+/// The same for the `seed-daq` preset (1 kHz), with its own calibration.
+const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] =
+    [("30", [1.90, 1.07, 12.3, 1.37]), ("50", [0.71, 0.91, 16.8, 0.61]), ("80", [0.52, 0.46, 19.6, 0.52])];
+
+/// Cells of a report above their regression limits.
+fn regressions(r: &SweepReport, limits: &[(&str, [f64; 4])]) -> Vec<String> {
+    let mut out = Vec::new();
+    for (speed, lim) in limits {
+        let Some(wheels) = r.table1.get(*speed) else {
+            continue;
+        };
+        for (wheel, cells) in wheels {
+            for (q, name) in ["alpha", "fz", "fx", "fy"].iter().enumerate() {
+                let v = cells[*name];
+                if !(v <= lim[q]) {
+                    out.push(format!("{speed} km/h {wheel} {name}: {v:.3} > {:.3}", lim[q]));
+                }
+            }
+        }
+    }
+    out
+}
+
 fn default_sweep() -> &'static SweepReport {
     static REPORT: OnceLock<SweepReport> = OnceLock::new();
     REPORT.get_or_init(|| {
@@ -43,6 +72,21 @@ fn default_sweep_meets_the_seed_table1_floors() {
         .map(|g| format!("{} km/h {} {}: {:.4} > {:.4}", g.speed_kmh, g.wheel, g.quantity, g.value, g.limit))
         .collect();
     assert!(failed.is_empty(), "gates failed:\n{}", failed.join("\n"));
+}
+
+#[test]
+fn default_sweep_holds_the_regression_gates() {
+    let bad = regressions(default_sweep(), &REGRESSION_MODERN);
+    assert!(bad.is_empty(), "worse than before:\n{}", bad.join("\n"));
+}
+
+#[test]
+fn seed_daq_sweep_holds_its_regression_gates() {
+    let r = sweep::run(&spec(Some("seed-daq")), 2, false).expect("seed-daq sweep").report;
+    eprintln!("{}", sweep::to_markdown(&r));
+    assert_eq!(r.sensor_preset, "seed-daq");
+    let bad = regressions(&r, &REGRESSION_SEED_DAQ);
+    assert!(bad.is_empty(), "worse than before:\n{}", bad.join("\n"));
 }
 
 #[test]
@@ -75,7 +119,9 @@ fn a_handicapped_estimator_fails_the_gate() {
         cosim::run(&s, RunOptions { estimator_override: Some(Box::new(shuffled)), ..Default::default() })
             .unwrap();
     let report = sweep::report(1, "modern", vec![sweep::record_of(0, &result)]);
-    assert!(!report.gates_passed, "a shuffled estimator must fail: {}", sweep::to_markdown(&report));
+    let bad = regressions(&report, &REGRESSION_MODERN);
+    assert!(!bad.is_empty(), "a shuffled estimator must fail the gates: {}", sweep::to_markdown(&report));
+    assert!(!report.gates_passed);
 }
 
 #[test]
