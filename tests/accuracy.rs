@@ -42,7 +42,7 @@ fn regressions(r: &SweepReport, limits: &[(&str, [f64; 4])]) -> Vec<String> {
         for (wheel, cells) in wheels {
             for (q, name) in ["alpha", "fz", "fx", "fy"].iter().enumerate() {
                 let v = cells[*name];
-                if !(v <= lim[q]) {
+                if v.is_nan() || v > lim[q] {
                     out.push(format!("{speed} km/h {wheel} {name}: {v:.3} > {:.3}", lim[q]));
                 }
             }
