@@ -8,7 +8,7 @@
 
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
-use crate::estimator::cascade::{BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, seed_blocks};
+use crate::estimator::cascade::{prepare, BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, seed_blocks};
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::fit;
@@ -175,6 +175,8 @@ pub struct CascadeSettings {
     /// The α block learns only from conditions whose |Fy| is at most this
     /// share of the largest |Fy| at the same load and speed.
     pub max_utilisation: f64,
+    /// Take the tensile peaks above their gauge's offset (drift-free).
+    pub peaks_above_offset: bool,
 }
 
 impl Default for CascadeSettings {
@@ -186,6 +188,7 @@ impl Default for CascadeSettings {
             fit_consequents: true,
             pure_slip_blocks: true,
             max_utilisation: 0.9,
+            peaks_above_offset: false,
         }
     }
 }
@@ -413,6 +416,7 @@ pub fn learn_cascade(
                 blocks: blocks.clone(),
                 unit_scales: Vec::new(),
                 baseline: None,
+                peaks_above_offset: settings.peaks_above_offset,
             };
             let c = Cascade::from_parts(partial, defs.clone())?;
             let mut sc = c.scratches();
@@ -422,7 +426,10 @@ pub fn learn_cascade(
             .inputs
             .iter()
             .map(|&src| match src {
-                Source::Feature(f) => rows_b.iter().map(|r| r.features[f.index()]).collect(),
+                Source::Feature(f) => rows_b
+                    .iter()
+                    .map(|r| prepare(&r.features, settings.peaks_above_offset)[f.index()])
+                    .collect(),
                 Source::Estimate(q) => match &upstream {
                     Some(u) => u.iter().map(|e| e[q as usize]).collect(),
                     None => rows_b.iter().map(|r| truth_of(r, q)).collect(),
@@ -474,6 +481,7 @@ pub fn learn_cascade(
         blocks,
         unit_scales: Vec::new(),
         baseline: None,
+        peaks_above_offset: settings.peaks_above_offset,
     };
     // Held-out check of the whole cascade (upstream estimates, not truth).
     let cascade = Cascade::from_parts(manifest.clone(), defs.clone())?;

@@ -112,6 +112,32 @@ pub struct Manifest {
     pub unit_scales: Vec<(String, [f64; Feature::COUNT])>,
     /// The Pacejka-fit baseline (seed Eq. 9) fitted to the same rig data.
     pub baseline: Option<PacejkaFit>,
+    /// Tensile peaks are taken above their gauge's offset (εy2f − OSy2, …),
+    /// which cancels the drift they share with it.
+    #[serde(default)]
+    pub peaks_above_offset: bool,
+}
+
+/// The offset feature of the gauge that gives each peak feature.
+pub fn offset_of(f: Feature) -> Option<Feature> {
+    match f {
+        Feature::Ex => Some(Feature::OSx),
+        Feature::Ey1f | Feature::Ey1r => Some(Feature::OSy1),
+        Feature::Ey2f | Feature::Ey2r => Some(Feature::OSy2),
+        Feature::OSx | Feature::OSy1 | Feature::OSy2 => None,
+    }
+}
+
+/// The features as the cascade takes them: peaks above their offsets when
+/// the calibration says so.
+pub fn prepare(features: &[f64; Feature::COUNT], peaks_above_offset: bool) -> [f64; Feature::COUNT] {
+    if !peaks_above_offset {
+        return *features;
+    }
+    std::array::from_fn(|i| match offset_of(Feature::ALL[i]) {
+        Some(os) => features[i] - features[os.index()],
+        None => features[i],
+    })
 }
 
 struct Block {
@@ -194,6 +220,7 @@ impl Cascade {
     /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
     /// Fx, Fy) and the quality of the result.
     pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
+        let features = &prepare(features, self.manifest.peaks_above_offset);
         let mut est = [f64::NAN; 4]; // indexed by Quantity as usize
         let mut quality = Quality::OK;
         let mut x = [0.0f64; 8];
