@@ -8,7 +8,9 @@
 
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
-use crate::estimator::cascade::{prepare, BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, seed_blocks};
+use crate::estimator::cascade::{
+    BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, prepare, seed_blocks,
+};
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::fit;
