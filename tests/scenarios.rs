@@ -24,12 +24,12 @@ fn the_car_drives_every_course_without_hitting_a_cone() {
         let r = run(&maneuver_path(m), v);
         assert_eq!(r.summary.cones_hit, 0, "{m} at {v} km/h: {} cones hit", r.summary.cones_hit);
         assert!(r.summary.verdict["finished"].as_bool().unwrap_or(false), "{m} at {v} km/h did not finish");
-        // The speed controller holds the entry speed within 3 km/h.
-        assert!(
-            r.summary.min_speed_kmh > v - 3.0 && r.summary.max_speed_kmh < v + 3.0,
-            "{m} {v}: {:?}",
-            r.summary
-        );
+        // DLC and LC hold the entry speed within 3 km/h; ISO 3888-2 coasts
+        // from the entry gate, as the standard says.
+        if m != "iso3888-2" {
+            let s = &r.summary;
+            assert!(s.min_speed_kmh > v - 3.0 && s.max_speed_kmh < v + 3.0, "{m} {v}: {s:?}");
+        }
     }
 }
 
