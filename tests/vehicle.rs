@@ -187,3 +187,61 @@ fn two_runs_with_the_same_inputs_are_bit_identical() {
     };
     assert_eq!(hash(&history_of(1.0)), hash(&history_of(1.0)));
 }
+
+/// Writes a variant of the built-in vehicle file next to copies of its tires.
+fn bad_vehicle(name: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
+    let src = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles"));
+    let dir = std::env::temp_dir().join(format!("itire-veh-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["f3_front.tir", "f3_rear.tir"] {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    let text = std::fs::read_to_string(src.join("f3.toml")).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, edit(&text)).unwrap();
+    path
+}
+
+#[test]
+fn bad_vehicle_files_name_file_line_and_field() {
+    let cases: [(&str, Box<dyn Fn(&str) -> String>, &str); 3] = [
+        ("unknown", Box::new(|t: &str| t.replace("mass_kg = 565.0", "mass_kgs = 565.0")), "mass_kgs"),
+        ("missing", Box::new(|t: &str| t.replace("cg_height_m = 0.30", "")), "cg_height_m"),
+        ("range", Box::new(|t: &str| t.replace("mass_kg = 565.0", "mass_kg = -5.0")), "mass_kg"),
+    ];
+    for (name, edit, field) in cases {
+        let path = bad_vehicle(name, edit);
+        let err = VehicleModel::load(&path).expect_err(name);
+        assert!(err.file.ends_with(format!("{name}.toml")), "{name}: {err}");
+        let msg = err.to_string();
+        assert!(msg.contains(field), "{name}: {msg}");
+        if name != "missing" {
+            assert!(err.line.is_some(), "{name}: no line in {msg}");
+        }
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
+            .args(["run", "lc", "--vehicle", path.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(field), "{name}");
+    }
+}
+
+#[test]
+fn a_blow_up_stops_the_run_with_exit_code_3() {
+    // A car with almost no roll stiffness and a huge CG height rolls over.
+    let path = bad_vehicle("rollover", |t| {
+        t.replace("cg_height_m = 0.30", "cg_height_m = 1.95")
+            .replace("anti_roll_front_npm = 40800.0", "anti_roll_front_npm = 0.0")
+            .replace("anti_roll_rear_npm = 6400.0", "anti_roll_rear_npm = 0.0")
+            .replace("ride_rate_front_npm = 54600.0", "ride_rate_front_npm = 1500.0")
+            .replace("ride_rate_rear_npm = 97000.0", "ride_rate_rear_npm = 1500.0")
+    });
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
+        .args(["run", "swd", "--vehicle", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("simulation stopped at t ="), "{err}");
+}
