@@ -8,6 +8,7 @@
 
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
+use crate::estimator::cascade::offset_of;
 use crate::estimator::cascade::{
     BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, prepare, seed_blocks,
 };
@@ -177,7 +178,8 @@ pub struct CascadeSettings {
     /// The α block learns only from conditions whose |Fy| is at most this
     /// share of the largest |Fy| at the same load and speed.
     pub max_utilisation: f64,
-    /// Take the tensile peaks above their gauge's offset (drift-free).
+    /// Blocks whose feature inputs are all tensile peaks (Fz, Fx) take them
+    /// above their gauge's offset, which cancels the drift they share.
     pub peaks_above_offset: bool,
 }
 
@@ -190,7 +192,7 @@ impl Default for CascadeSettings {
             fit_consequents: true,
             pure_slip_blocks: true,
             max_utilisation: 0.9,
-            peaks_above_offset: false,
+            peaks_above_offset: true,
         }
     }
 }
@@ -394,6 +396,9 @@ pub fn learn_cascade(
     let mut defs: Vec<EngineDef> = Vec::new();
     for (b, def) in seed_blocks().into_iter().enumerate() {
         let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
+        // Blocks fed by peaks only take them above their offsets (drift-free).
+        let relative = settings.peaks_above_offset
+            && def.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
         // The blocks that ignore Fx learn from the free-rolling conditions
         // (as the seed's rig, which had no traction or braking).
         let mut rows_b: Vec<&RigRow> = if settings.pure_slip_blocks && def.output != Quantity::Fx {
@@ -418,7 +423,6 @@ pub fn learn_cascade(
                 blocks: blocks.clone(),
                 unit_scales: Vec::new(),
                 baseline: None,
-                peaks_above_offset: settings.peaks_above_offset,
             };
             let c = Cascade::from_parts(partial, defs.clone())?;
             let mut sc = c.scratches();
@@ -428,10 +432,9 @@ pub fn learn_cascade(
             .inputs
             .iter()
             .map(|&src| match src {
-                Source::Feature(f) => rows_b
-                    .iter()
-                    .map(|r| prepare(&r.features, settings.peaks_above_offset)[f.index()])
-                    .collect(),
+                Source::Feature(f) => {
+                    rows_b.iter().map(|r| prepare(&r.features, relative)[f.index()]).collect()
+                }
                 Source::Estimate(q) => match &upstream {
                     Some(u) => u.iter().map(|e| e[q as usize]).collect(),
                     None => rows_b.iter().map(|r| truth_of(r, q)).collect(),
@@ -472,6 +475,7 @@ pub fn learn_cascade(
             rules_learned: learned.stats.rules_from_data,
             rules_filled: learned.stats.rules_filled,
             seed_rules: SEED_RULES[b],
+            peaks_above_offset: relative,
         });
         defs.push(engine_def);
     }
@@ -483,7 +487,6 @@ pub fn learn_cascade(
         blocks,
         unit_scales: Vec::new(),
         baseline: None,
-        peaks_above_offset: settings.peaks_above_offset,
     };
     // Held-out check of the whole cascade (upstream estimates, not truth).
     let cascade = Cascade::from_parts(manifest.clone(), defs.clone())?;

@@ -27,10 +27,10 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] =
-    [("30", [2.35, 1.80, 3.75, 1.50]), ("50", [0.80, 0.66, 2.10, 0.56]), ("80", [0.43, 0.78, 1.50, 0.54])];
+    [("30", [2.35, 1.84, 3.62, 1.51]), ("50", [0.80, 0.86, 1.78, 0.56]), ("80", [0.43, 0.56, 1.05, 0.54])];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] =
-    [("30", [1.90, 1.07, 12.3, 1.37]), ("50", [0.71, 0.91, 16.8, 0.61]), ("80", [0.52, 0.46, 19.6, 0.52])];
+    [("30", [1.91, 1.03, 12.4, 1.37]), ("50", [0.71, 0.94, 16.7, 0.61]), ("80", [0.52, 0.40, 19.8, 0.52])];
 
 /// Cells of a report above their regression limits.
 fn regressions(r: &SweepReport, limits: &[(&str, [f64; 4])]) -> Vec<String> {

@@ -96,6 +96,10 @@ pub struct BlockManifest {
     pub rules_filled: usize,
     /// The seed's rule count for this block, for comparison.
     pub seed_rules: usize,
+    /// This block takes the tensile peaks above their gauge's offset
+    /// (εy2f − OSy2, …), which cancels the drift they share with it.
+    #[serde(default)]
+    pub peaks_above_offset: bool,
 }
 
 /// The calibration record written beside the `.fis` files.
@@ -112,10 +116,6 @@ pub struct Manifest {
     pub unit_scales: Vec<(String, [f64; Feature::COUNT])>,
     /// The Pacejka-fit baseline (seed Eq. 9) fitted to the same rig data.
     pub baseline: Option<PacejkaFit>,
-    /// Tensile peaks are taken above their gauge's offset (εy2f − OSy2, …),
-    /// which cancels the drift they share with it.
-    #[serde(default)]
-    pub peaks_above_offset: bool,
 }
 
 /// The offset feature of the gauge that gives each peak feature.
@@ -142,6 +142,7 @@ pub fn prepare(features: &[f64; Feature::COUNT], peaks_above_offset: bool) -> [f
 
 struct Block {
     def: BlockDef,
+    peaks_above_offset: bool,
     engine: Engine,
     input_ranges: Vec<Range>,
     output_range: Range,
@@ -170,6 +171,7 @@ impl Cascade {
             }
             blocks.push(Block {
                 def: bm.def.clone(),
+                peaks_above_offset: bm.peaks_above_offset,
                 engine,
                 input_ranges: bm.input_ranges.clone(),
                 output_range: bm.output_range,
@@ -220,13 +222,14 @@ impl Cascade {
     /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
     /// Fx, Fy) and the quality of the result.
     pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
-        let features = &prepare(features, self.manifest.peaks_above_offset);
+        let relative = prepare(features, true);
         let mut est = [f64::NAN; 4]; // indexed by Quantity as usize
         let mut quality = Quality::OK;
         let mut x = [0.0f64; 8];
         for (b, s) in self.blocks.iter().zip(scratch.iter_mut()) {
             for (i, src) in b.def.inputs.iter().enumerate() {
                 let raw = match *src {
+                    Source::Feature(f) if b.peaks_above_offset => relative[f.index()],
                     Source::Feature(f) => features[f.index()],
                     Source::Estimate(q) => est[q as usize],
                 };
