@@ -417,10 +417,20 @@ pub fn to_markdown(r: &SweepReport) -> String {
 
 fn verdict_text(summary: &serde_json::Value) -> String {
     let v = &summary["verdict"];
+    let num = |x: &serde_json::Value| x.as_f64().map_or("–".to_string(), |f| format!("{f:.2}"));
     if let Some(swd) = v.get("swd").filter(|x| !x.is_null()) {
-        return format!("SWD {}", swd.get("summary").and_then(|x| x.as_str()).unwrap_or(&swd.to_string()));
+        let ext = if swd["extension_of_standard"].as_bool() == Some(true) { " (extension of FMVSS 126)" } else { "" };
+        return format!(
+            "SWD {}·A: r(COS+1.0) {} % ≤ 35, r(COS+1.75) {} % ≤ 20, Y(BOS+1.07) {} m ≥ 1.83 → {}{ext}",
+            num(&swd["amplitude_over_a"]),
+            num(&swd["ratio_1_00_pct"]),
+            num(&swd["ratio_1_75_pct"]),
+            num(&swd["lateral_displacement_m"]),
+            if swd["passed"].as_bool() == Some(true) { "pass" } else { "fail" }
+        );
     }
-    v.get("summary").and_then(|x| x.as_str()).map(str::to_string).unwrap_or_default()
+    let passed = if v["passed"].as_bool() == Some(true) { "pass" } else { "fail" };
+    format!("{passed} ({})", v["offset_convention"].as_str().unwrap_or(""))
 }
 
 /// Joins the JSON parts of a sharded sweep.
