@@ -8,7 +8,10 @@
 
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
-use crate::estimator::cascade::{BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, seed_blocks};
+use crate::estimator::cascade::offset_of;
+use crate::estimator::cascade::{
+    BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, prepare, seed_blocks,
+};
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::fit;
@@ -50,6 +53,10 @@ pub struct CalibrateArgs {
     /// Use this rig CSV instead of running the rig.
     #[arg(long)]
     pub rig: Option<PathBuf>,
+    /// Sensor preset of the DAQ to calibrate for (default: the vehicle's);
+    /// another preset's estimator goes to `<estimator dir>-<preset>`.
+    #[arg(long)]
+    pub sensor: Option<String>,
     /// Output folder (default: the vehicle's estimator folder).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -171,6 +178,9 @@ pub struct CascadeSettings {
     /// The α block learns only from conditions whose |Fy| is at most this
     /// share of the largest |Fy| at the same load and speed.
     pub max_utilisation: f64,
+    /// Blocks whose feature inputs are all tensile peaks (Fz, Fx) take them
+    /// above their gauge's offset, which cancels the drift they share.
+    pub peaks_above_offset: bool,
 }
 
 impl Default for CascadeSettings {
@@ -182,6 +192,7 @@ impl Default for CascadeSettings {
             fit_consequents: true,
             pure_slip_blocks: true,
             max_utilisation: 0.9,
+            peaks_above_offset: true,
         }
     }
 }
@@ -254,7 +265,14 @@ fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
 /// That is linear in the cₖ, so they are solved for exactly: ridge least
 /// squares on the calibration data, pulled toward the Wang–Mendel centres
 /// where the data say little.
-fn fit_consequents(def: &EngineDef, terms: &[usize], half_width: f64, cols: &[Vec<f64>], ys: &[f64], ridge: f64) -> Result<EngineDef> {
+fn fit_consequents(
+    def: &EngineDef,
+    terms: &[usize],
+    half_width: f64,
+    cols: &[Vec<f64>],
+    ys: &[f64],
+    ridge: f64,
+) -> Result<EngineDef> {
     use crate::estimator::fuzzy::{NoRule, SNorm, TNorm, Term};
     use nalgebra::{DMatrix, DVector};
     let n_in = terms.len();
@@ -346,7 +364,9 @@ fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
     let c = &row.condition;
     let peak = all
         .iter()
-        .filter(|r| r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa)
+        .filter(|r| {
+            r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa
+        })
         .map(|r| r.fy.abs())
         .fold(0.0, f64::max);
     row.fy.abs() <= max * peak
@@ -376,6 +396,9 @@ pub fn learn_cascade(
     let mut defs: Vec<EngineDef> = Vec::new();
     for (b, def) in seed_blocks().into_iter().enumerate() {
         let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
+        // Blocks fed by peaks only take them above their offsets (drift-free).
+        let relative = settings.peaks_above_offset
+            && def.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
         // The blocks that ignore Fx learn from the free-rolling conditions
         // (as the seed's rig, which had no traction or braking).
         let mut rows_b: Vec<&RigRow> = if settings.pure_slip_blocks && def.output != Quantity::Fx {
@@ -409,7 +432,9 @@ pub fn learn_cascade(
             .inputs
             .iter()
             .map(|&src| match src {
-                Source::Feature(f) => rows_b.iter().map(|r| r.features[f.index()]).collect(),
+                Source::Feature(f) => {
+                    rows_b.iter().map(|r| prepare(&r.features, relative)[f.index()]).collect()
+                }
                 Source::Estimate(q) => match &upstream {
                     Some(u) => u.iter().map(|e| e[q as usize]).collect(),
                     None => rows_b.iter().map(|r| truth_of(r, q)).collect(),
@@ -436,7 +461,8 @@ pub fn learn_cascade(
         let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
         let mut engine_def = learned.engine.def().clone();
         if settings.fit_consequents {
-            engine_def = fit_consequents(&engine_def, &ls.input_terms, CONSEQUENT_HALF_WIDTH, &cols, &ys, RIDGE)?;
+            engine_def =
+                fit_consequents(&engine_def, &ls.input_terms, CONSEQUENT_HALF_WIDTH, &cols, &ys, RIDGE)?;
         }
         engine_def.name = format!("{}_block", def.output.name());
         blocks.push(BlockManifest {
@@ -449,6 +475,7 @@ pub fn learn_cascade(
             rules_learned: learned.stats.rules_from_data,
             rules_filled: learned.stats.rules_filled,
             seed_rules: SEED_RULES[b],
+            peaks_above_offset: relative,
         });
         defs.push(engine_def);
     }
@@ -565,11 +592,15 @@ pub fn span_check(
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let model = VehicleModel::load(&vehicle)?;
-    let sensor = sensor_of(&vehicle, &model)?;
+    let sensor = crate::scenario::sensor_config(&vehicle, &model.config.sensor, a.sensor.as_deref())?;
     let out = match &a.out {
         Some(o) => o.clone(),
         None => match &model.config.estimator {
-            Some(e) => model.base_dir.join(&e.dir),
+            Some(e) => crate::scenario::estimator_dir(
+                &model.base_dir.join(&e.dir),
+                &model.config.sensor,
+                a.sensor.as_deref(),
+            ),
             None => PathBuf::from("out/estimator"),
         },
     };

@@ -64,7 +64,8 @@ impl Doe {
             fz: vec![300.0, 600.0, 900.0, 1200.0, 1500.0, 1800.0, 2100.0, 2400.0, 2700.0],
             speed_kmh: vec![20.0, 35.0, 50.0, 65.0, 80.0, 95.0],
             alpha_deg: vec![
-                -5.0, -3.5, -2.5, -1.75, -1.25, -0.85, -0.5, -0.25, 0.0, 0.25, 0.5, 0.85, 1.25, 1.75, 2.5, 3.5, 5.0,
+                -5.0, -3.5, -2.5, -1.75, -1.25, -0.85, -0.5, -0.25, 0.0, 0.25, 0.5, 0.85, 1.25, 1.75, 2.5,
+                3.5, 5.0,
             ],
             kappa: vec![-0.004, -0.002, 0.0, 0.002, 0.004],
             gamma_deg: vec![0.0],
@@ -188,7 +189,7 @@ pub fn run_condition(
     let mut sum2 = [0.0; Feature::COUNT];
     let mut n = [0usize; Feature::COUNT];
     let mut count = 0;
-    for f in passages.iter().filter(|f| f.t > settle && f.quality.is_ok()) {
+    for f in passages.iter().filter(|f| f.t > settle && f.quality.is_fault_free()) {
         count += 1;
         for feat in Feature::ALL {
             if let Some(x) = f.get(feat) {

@@ -96,6 +96,10 @@ pub struct BlockManifest {
     pub rules_filled: usize,
     /// The seed's rule count for this block, for comparison.
     pub seed_rules: usize,
+    /// This block takes the tensile peaks above their gauge's offset
+    /// (εy2f − OSy2, …), which cancels the drift they share with it.
+    #[serde(default)]
+    pub peaks_above_offset: bool,
 }
 
 /// The calibration record written beside the `.fis` files.
@@ -114,8 +118,31 @@ pub struct Manifest {
     pub baseline: Option<PacejkaFit>,
 }
 
+/// The offset feature of the gauge that gives each peak feature.
+pub fn offset_of(f: Feature) -> Option<Feature> {
+    match f {
+        Feature::Ex => Some(Feature::OSx),
+        Feature::Ey1f | Feature::Ey1r => Some(Feature::OSy1),
+        Feature::Ey2f | Feature::Ey2r => Some(Feature::OSy2),
+        Feature::OSx | Feature::OSy1 | Feature::OSy2 => None,
+    }
+}
+
+/// The features as the cascade takes them: peaks above their offsets when
+/// the calibration says so.
+pub fn prepare(features: &[f64; Feature::COUNT], peaks_above_offset: bool) -> [f64; Feature::COUNT] {
+    if !peaks_above_offset {
+        return *features;
+    }
+    std::array::from_fn(|i| match offset_of(Feature::ALL[i]) {
+        Some(os) => features[i] - features[os.index()],
+        None => features[i],
+    })
+}
+
 struct Block {
     def: BlockDef,
+    peaks_above_offset: bool,
     engine: Engine,
     input_ranges: Vec<Range>,
     output_range: Range,
@@ -144,6 +171,7 @@ impl Cascade {
             }
             blocks.push(Block {
                 def: bm.def.clone(),
+                peaks_above_offset: bm.peaks_above_offset,
                 engine,
                 input_ranges: bm.input_ranges.clone(),
                 output_range: bm.output_range,
@@ -194,12 +222,14 @@ impl Cascade {
     /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
     /// Fx, Fy) and the quality of the result.
     pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
+        let relative = prepare(features, true);
         let mut est = [f64::NAN; 4]; // indexed by Quantity as usize
         let mut quality = Quality::OK;
         let mut x = [0.0f64; 8];
         for (b, s) in self.blocks.iter().zip(scratch.iter_mut()) {
             for (i, src) in b.def.inputs.iter().enumerate() {
                 let raw = match *src {
+                    Source::Feature(f) if b.peaks_above_offset => relative[f.index()],
                     Source::Feature(f) => features[f.index()],
                     Source::Estimate(q) => est[q as usize],
                 };
@@ -253,15 +283,17 @@ impl WheelEstimator {
 
     /// Takes one passage; returns a new estimate once every feature has been seen.
     pub fn consume(&mut self, f: &Features) -> Option<Estimate> {
-        let mut flagged = Quality::OK;
-        for feat in Feature::ALL {
-            if let Some(v) = f.get(feat) {
-                if f.quality.is_ok() {
+        // A faulty passage is dropped whole; one with a caveat (too few
+        // samples in the patch) is used and its flag carried to the estimate.
+        let mut flagged = Quality(f.quality.0 & Quality::FEW_SAMPLES.0);
+        if f.quality.is_fault_free() {
+            for feat in Feature::ALL {
+                if let Some(v) = f.get(feat) {
                     self.latest[feat.index()] = v * self.scale[feat.index()];
-                } else {
-                    flagged.insert(Quality::FAULT);
                 }
             }
+        } else {
+            flagged.insert(Quality::FAULT);
         }
         if self.latest.iter().any(|v| !v.is_finite()) {
             return None;
