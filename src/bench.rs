@@ -13,7 +13,7 @@ use std::time::Instant;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// Which benchmarks: all, vehicle, run, sweep, tire, sensor, fuzzy (comma separated).
+    /// Which benchmarks: all, vehicle, run, sweep, tire, sensor, fuzzy, rerun (comma separated).
     #[arg(long, value_delimiter = ',', default_value = "all")]
     pub only: Vec<String>,
     /// Repetitions of each timed run (the best is reported).
@@ -161,6 +161,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "\ndefault sweep (9 runs, {simulated:.0} s simulated) on {jobs} threads: {t:.2} s wall ({:.0}× real time)",
             simulated / t
         );
+    }
+    if want("rerun") {
+        println!("\n{}", crate::record::rerun::bench_rerun());
     }
     if let Some(m) = peak_rss_mib() {
         println!("\npeak resident memory of this process: {m:.0} MiB");

@@ -449,7 +449,11 @@ fn verdict_text(summary: &serde_json::Value) -> String {
     let v = &summary["verdict"];
     let num = |x: &serde_json::Value| x.as_f64().map_or("–".to_string(), |f| format!("{f:.2}"));
     if let Some(swd) = v.get("swd").filter(|x| !x.is_null()) {
-        let ext = if swd["extension_of_standard"].as_bool() == Some(true) { " (extension of FMVSS 126)" } else { "" };
+        let ext = if swd["extension_of_standard"].as_bool() == Some(true) {
+            " (extension of FMVSS 126)"
+        } else {
+            ""
+        };
         return format!(
             "SWD {}·A: r(COS+1.0) {} % ≤ 35, r(COS+1.75) {} % ≤ 20, Y(BOS+1.07) {} m ≥ 1.83 → {}{ext}",
             num(&swd["amplitude_over_a"]),
