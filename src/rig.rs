@@ -8,7 +8,7 @@
 use crate::error::{Error, Result, write_atomic};
 use crate::sensor::{IntelligentTire, SensorConfig, TireGeometry};
 use crate::tire::{MagicFormula, MfOptions, SlipInput, TireParams};
-use crate::types::{Feature, Features, TireState, Wheel};
+use crate::types::{Feature, Features, TireState};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -339,9 +339,4 @@ pub fn from_csv(path: &Path) -> Result<Vec<RigRow>> {
 pub fn write_csv(path: &Path, rows: &[RigRow]) -> Result<()> {
     write_atomic(path, to_csv(rows).as_bytes())?;
     Ok(())
-}
-
-/// Unused wheel marker kept for symmetry with the car's units.
-pub fn unit_label(wheel: Option<Wheel>) -> String {
-    wheel.map(|w| w.name().to_string()).unwrap_or_else(|| "rig".into())
 }

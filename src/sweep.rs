@@ -3,7 +3,7 @@
 //! (fuzzy estimator: α, Fz, Fx, Fy per speed and wheel) and Table 3 (Fy: fuzzy
 //! against the Pacejka fit), with the seed's values beside ours.
 
-use crate::cosim::{self, RunOptions, RunResult, RunSummary, Trace, WheelScores};
+use crate::cosim::{self, RunOptions, RunResult, Trace, WheelScores};
 use crate::error::{Error, Result};
 use crate::metrics::ErrorAccumulator;
 use crate::scenario::{Scenario, maneuver_path};
@@ -480,9 +480,4 @@ pub fn merge(parts: &[SweepReport]) -> Result<SweepReport> {
     runs.sort_by_key(|r| r.index);
     runs.dedup_by_key(|r| r.index);
     Ok(report(first.seed, &first.sensor_preset, runs))
-}
-
-/// Keeps the summaries of a sweep typed for callers that want them.
-pub fn summaries(r: &SweepReport) -> Vec<RunSummary> {
-    r.runs.iter().filter_map(|x| serde_json::from_value(x.summary.clone()).ok()).collect()
 }

@@ -559,8 +559,9 @@ impl Vehicle {
                     w1 = 0.0;
                     u1 = (c.lag.u - dt * vcx) / (1.0 + ax);
                 }
-                let (_, alpha_lag) = c.lag.step(dt, 0.0, vcy, vcx, sigma_k, sigma_a);
-                let _ = alpha_lag;
+                // The lateral deflection v follows its own first-order law;
+                // u is set by the coupled spin solve just below.
+                c.lag.step(dt, 0.0, vcy, vcx, sigma_k, sigma_a);
                 c.lag.u = u1.clamp(-1.5 * sigma_k, 1.5 * sigma_k);
                 c.omega = w1;
                 c.spin_angle += w1 * dt;
