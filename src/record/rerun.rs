@@ -395,6 +395,21 @@ impl RerunRecorder {
             }
             Ok(())
         };
+        // One home for flushing a buffered pose track (the car and each wheel).
+        let poses = |path: &str, p: &mut PoseBuf| -> std::result::Result<(), rerun::RecordingStreamError> {
+            if !p.t.is_empty() {
+                rec.send_columns(
+                    path,
+                    [times(&p.t)],
+                    rerun::Transform3D::update_fields()
+                        .with_many_translation(p.translation.drain(..))
+                        .with_many_quaternion(p.rotation.drain(..).map(rerun::Quaternion::from_xyzw))
+                        .columns_of_unit_batches()?,
+                )?;
+                p.t.clear();
+            }
+            Ok(())
+        };
         for (k, w) in Wheel::ALL.iter().enumerate() {
             for (i, (q, _, _)) in QUANTITIES.iter().enumerate() {
                 scalars(&format!("tires/{w}/{q}/truth"), &mut self.truth[k][i])?;
@@ -406,18 +421,7 @@ impl RerunRecorder {
             for (g, s) in self.gauge_names.iter().zip(self.strain[k].iter_mut()) {
                 scalars(&format!("tires/{w}/strain/{g}"), s)?;
             }
-            let p = &mut self.wheel_pose[k];
-            if !p.t.is_empty() {
-                rec.send_columns(
-                    format!("world/car/wheels/{w}").as_str(),
-                    [times(&p.t)],
-                    rerun::Transform3D::update_fields()
-                        .with_many_translation(p.translation.drain(..))
-                        .with_many_quaternion(p.rotation.drain(..).map(rerun::Quaternion::from_xyzw))
-                        .columns_of_unit_batches()?,
-                )?;
-                p.t.clear();
-            }
+            poses(&format!("world/car/wheels/{w}"), &mut self.wheel_pose[k])?;
             for (j, kind) in ["truth", "estimate"].iter().enumerate() {
                 let a = &mut self.arrows[k][j];
                 if !a.t.is_empty() {
@@ -436,18 +440,7 @@ impl RerunRecorder {
         for (i, (name, _)) in CAR_SERIES.iter().enumerate() {
             scalars(&format!("car/{name}"), &mut self.car[i])?;
         }
-        let p = &mut self.car_pose;
-        if !p.t.is_empty() {
-            rec.send_columns(
-                "world/car",
-                [times(&p.t)],
-                rerun::Transform3D::update_fields()
-                    .with_many_translation(p.translation.drain(..))
-                    .with_many_quaternion(p.rotation.drain(..).map(rerun::Quaternion::from_xyzw))
-                    .columns_of_unit_batches()?,
-            )?;
-            p.t.clear();
-        }
+        poses("world/car", &mut self.car_pose)?;
         if !self.traj_rows.is_empty() {
             let t: Vec<f64> = self.traj_rows.iter().map(|r| r.0).collect();
             rec.send_columns(
