@@ -127,3 +127,22 @@ fn all_faults_at_once_stay_in_range() {
         }
     }
 }
+
+/// A noise-free (diagnostic) sensor holds identical ADC codes out of the patch;
+/// with the stuck detector switched off (`stuck_run = 0`) its passages are clean.
+#[test]
+fn noise_free_sensor_with_stuck_detector_off_is_clean() {
+    let mut cfg = SensorConfig::default();
+    cfg.daq.noise_ue = 0.0;
+    cfg.daq.drift_ue_per_sqrt_s = 0.0;
+    let op = Op { v_kmh: 50.0, fz: 1000.0, alpha_deg: 2.0, ..Default::default() };
+    let (flagged_on, _) = run_faults(&cfg, &op, 2.0);
+    assert!(flagged_on.iter().any(|p| p.quality.contains(Quality::STUCK)), "the detector needs noise");
+    cfg.extract.stuck_run = 0;
+    let (fs, _) = run_faults(&cfg, &op, 2.0);
+    assert!(fs.len() > 20);
+    for p in &fs {
+        assert!(p.quality.is_ok(), "passage at {:.3} s flagged {:?}", p.t, p.quality);
+        assert!(p.values.iter().filter(|v| v.is_finite()).count() >= 3);
+    }
+}

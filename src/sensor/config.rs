@@ -294,7 +294,8 @@ pub struct ExtractConfig {
     /// per sample (a real edge at 1 kHz has a large second difference).
     pub spike_threshold_ue: Option<f64>,
     /// This many identical consecutive ADC codes inside the search window flag
-    /// STUCK. Default 12.
+    /// STUCK. Default 12. The detector relies on noise above one ADC code, so a
+    /// noise-free (diagnostic) sensor must switch it off with 0.
     pub stuck_run: usize,
     /// Physical range of any feature [µε]; values outside become NaN. Default
     /// [-4000, 6000].
@@ -525,8 +526,8 @@ impl SensorConfig {
         if let Some(t) = e.spike_threshold_ue {
             check_pos(t, "extract.spike_threshold_ue")?;
         }
-        if e.stuck_run < 3 {
-            return Err(err("extract.stuck_run", "must be ≥ 3"));
+        if e.stuck_run != 0 && e.stuck_run < 3 {
+            return Err(err("extract.stuck_run", "must be 0 (off) or ≥ 3"));
         }
         let [p0, p1] = e.physical_range_ue;
         if !(p0.is_finite() && p1.is_finite() && p0 < p1) {

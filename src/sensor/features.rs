@@ -398,7 +398,7 @@ impl Extractor {
         if s.clipped {
             flags.insert(Quality::SATURATED | Quality::FAULT);
         }
-        if s.code == tr.last_code {
+        if stuck_run > 0 && s.code == tr.last_code {
             tr.run += 1;
             if tr.run + 1 >= stuck_run {
                 flags.insert(Quality::STUCK | Quality::FAULT);
