@@ -8,9 +8,9 @@
 
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
-use crate::estimator::cascade::offset_of;
 use crate::estimator::cascade::{
-    BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, prepare, seed_blocks,
+    Architecture, BlockDef, BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, UnitCorrection,
+    offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -64,6 +64,9 @@ pub struct CalibrateArgs {
     pub vehicle: Option<PathBuf>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Block structure to learn (default: the vehicle file's `[estimator] cascade`, else `seed`).
+    #[arg(long, value_enum)]
+    pub cascade: Option<Architecture>,
 }
 
 fn sensor_of(vehicle_path: &Path, model: &VehicleModel) -> Result<SensorConfig> {
@@ -159,45 +162,85 @@ pub fn fit_report(rows: &[RigRow]) -> String {
     s
 }
 
-/// Term counts per block (inputs, output) and the learning options.
+/// How one block is learned.
 #[derive(Debug, Clone)]
-pub struct CascadeSettings {
-    pub input_terms: Vec<Vec<usize>>,
+pub struct BlockPlan {
+    pub def: BlockDef,
+    pub input_terms: Vec<usize>,
     /// Output terms of the Wang–Mendel partition (also the width of the tuned
     /// consequent triangles: half-width 2/(n − 1)).
-    pub output_terms: Vec<usize>,
+    pub output_terms: usize,
+    /// Take the tensile peaks above their gauge's offset (εy2f − OSy2, …),
+    /// which cancels the drift they share with it.
+    pub peaks_above_offset: bool,
+    /// Learn from the free-rolling (κ = 0) conditions only, as the seed's
+    /// rig, which had no traction or braking.
+    pub free_rolling_only: bool,
+}
+
+/// The blocks to learn and the learning options.
+#[derive(Debug, Clone)]
+pub struct CascadeSettings {
+    pub blocks: Vec<BlockPlan>,
     /// Every n-th rig condition is held out of learning and scored.
     pub hold_out_every: usize,
     /// Fit the consequents by least squares after Wang–Mendel (product
     /// operators, one narrow consequent per rule); false = plain Wang–Mendel
     /// (min/max, consequents on the uniform output partition).
     pub fit_consequents: bool,
-    /// Learn the α, Fz and Fy blocks from the free-rolling (κ = 0)
-    /// conditions only; the Fx block always sees all of them.
-    pub pure_slip_blocks: bool,
     /// The α block learns only from conditions whose |Fy| is at most this
     /// share of the largest |Fy| at the same load and speed.
     pub max_utilisation: f64,
-    /// Blocks whose feature inputs are all tensile peaks (Fz, Fx) take them
-    /// above their gauge's offset, which cancels the drift they share.
-    pub peaks_above_offset: bool,
+}
+
+impl CascadeSettings {
+    pub fn new(architecture: Architecture) -> Self {
+        let plan = |def: BlockDef, input_terms: Vec<usize>, peaks_above_offset, free_rolling_only| {
+            BlockPlan { def, input_terms, output_terms: 81, peaks_above_offset, free_rolling_only }
+        };
+        let blocks = architecture.blocks();
+        let blocks = match architecture {
+            // Blocks fed by peaks only (Fz, Fx) take them above their offsets;
+            // the blocks that ignore Fx learn from free rolling.
+            Architecture::Seed => blocks
+                .into_iter()
+                .map(|d| {
+                    let peaks_only =
+                        d.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
+                    let terms = if d.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
+                    let free = d.output != Quantity::Fx;
+                    plan(d, terms, peaks_only, free)
+                })
+                .collect(),
+            // Every block's inputs are chosen to be insensitive to what it
+            // does not estimate, so every block learns from all conditions.
+            Architecture::Itire => blocks
+                .into_iter()
+                .map(|d| {
+                    let terms = if d.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
+                    plan(d, terms, true, false)
+                })
+                .collect(),
+        };
+        Self { blocks, hold_out_every: 7, fit_consequents: true, max_utilisation: 0.9 }
+    }
 }
 
 impl Default for CascadeSettings {
     fn default() -> Self {
-        Self {
-            input_terms: vec![vec![15, 15, 15], vec![9, 9, 9, 9], vec![9, 9, 9, 9], vec![9, 9, 9, 9]],
-            output_terms: vec![81, 81, 81, 81],
-            hold_out_every: 7,
-            fit_consequents: true,
-            pure_slip_blocks: true,
-            max_utilisation: 0.9,
-            peaks_above_offset: true,
-        }
+        Self::new(Architecture::Seed)
     }
 }
 
-const SEED_RULES: [usize; 4] = [21, 217, 460, 145];
+/// The seed's rule count per block output (its Figure 9), for comparison.
+fn seed_rules(q: Quantity) -> usize {
+    match q {
+        Quantity::Alpha => 21,
+        Quantity::Fz => 217,
+        Quantity::Fy => 460,
+        Quantity::Fx => 145,
+    }
+}
 
 /// Half-width of a fitted consequent triangle (normalized output units):
 /// narrow, so neighbouring consequents practically never overlap.
@@ -394,14 +437,11 @@ pub fn learn_cascade(
     }
     let mut blocks: Vec<BlockManifest> = Vec::new();
     let mut defs: Vec<EngineDef> = Vec::new();
-    for (b, def) in seed_blocks().into_iter().enumerate() {
+    for plan in &settings.blocks {
+        let def = &plan.def;
         let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
-        // Blocks fed by peaks only take them above their offsets (drift-free).
-        let relative = settings.peaks_above_offset
-            && def.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
-        // The blocks that ignore Fx learn from the free-rolling conditions
-        // (as the seed's rig, which had no traction or braking).
-        let mut rows_b: Vec<&RigRow> = if settings.pure_slip_blocks && def.output != Quantity::Fx {
+        let relative = plan.peaks_above_offset;
+        let mut rows_b: Vec<&RigRow> = if plan.free_rolling_only {
             train.iter().copied().filter(|r| r.condition.kappa == 0.0).collect()
         } else {
             train.clone()
@@ -421,7 +461,7 @@ pub fn learn_cascade(
                 seed,
                 sensor_preset: String::new(),
                 blocks: blocks.clone(),
-                unit_scales: Vec::new(),
+                unit_corrections: Vec::new(),
                 baseline: None,
             };
             let c = Cascade::from_parts(partial, defs.clone())?;
@@ -453,8 +493,8 @@ pub fn learn_cascade(
         let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
         let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
         let ls = LearnSettings {
-            input_terms: settings.input_terms[b].clone(),
-            output_terms: settings.output_terms[b],
+            input_terms: plan.input_terms.clone(),
+            output_terms: plan.output_terms,
             conflict: ConflictPolicy::WeightedAverage,
             coverage: CoveragePolicy::NearestCell,
         };
@@ -474,7 +514,7 @@ pub fn learn_cascade(
             output_terms: ls.output_terms,
             rules_learned: learned.stats.rules_from_data,
             rules_filled: learned.stats.rules_filled,
-            seed_rules: SEED_RULES[b],
+            seed_rules: seed_rules(def.output),
             peaks_above_offset: relative,
         });
         defs.push(engine_def);
@@ -485,7 +525,7 @@ pub fn learn_cascade(
         seed,
         sensor_preset: preset.into(),
         blocks,
-        unit_scales: Vec::new(),
+        unit_corrections: Vec::new(),
         baseline: None,
     };
     // Held-out check of the whole cascade (upstream estimates, not truth).
@@ -533,38 +573,34 @@ pub fn learn_cascade(
     Ok(Learned { manifest, defs, report, held_out: acc, held_out_free_rolling: acc_free })
 }
 
-/// Which gauge gives a feature (ch1, ch2, ch3): one gain per gauge.
-fn gauge_of(f: Feature) -> usize {
-    match f {
-        Feature::OSy1 | Feature::Ey1f | Feature::Ey1r => 0,
-        Feature::OSx | Feature::Ex => 1,
-        Feature::OSy2 | Feature::Ey2f | Feature::Ey2r => 2,
-    }
-}
-
-/// Span check of one car tire on the rig: a few straight-running loads, the
-/// same conditions for the calibration tire; one scale factor per gauge (the
-/// ratio of their tensile peaks, least squares) maps the unit onto the
-/// calibration tire. Uses rig conditions and features only.
+/// Span check of one car tire on the rig: a few loads in straight running
+/// and at ±2° slip, the same conditions for the calibration tire; one gain
+/// per feature (least squares through the origin) maps the unit's features
+/// onto the calibration tire's (an affine map fitted worse in the loop). Per feature rather than per gauge:
+/// units differ in more than gauge gain (strain amplitudes, edge width, load
+/// transfer), and each feature feels those differently. Uses rig conditions
+/// and features only.
 pub fn span_check(
     tire: &crate::tire::TireParams,
     sensor: &SensorConfig,
     unit: &str,
     pressure_bar: f64,
     seed: u64,
-) -> [f64; Feature::COUNT] {
+) -> UnitCorrection {
     let mf = crate::tire::MagicFormula::new(tire.clone(), Default::default());
-    let conditions: Vec<RigCondition> = [500.0, 1000.0, 1500.0, 2000.0]
-        .iter()
-        .map(|&fz| RigCondition {
-            pressure_bar,
-            fz,
-            speed_kmh: 40.0,
-            alpha_deg: 0.0,
-            kappa: 0.0,
-            gamma_deg: 0.0,
-        })
-        .collect();
+    let mut conditions = Vec::new();
+    for fz in [500.0, 1000.0, 1500.0, 2000.0] {
+        for alpha_deg in [-2.0, 0.0, 2.0] {
+            conditions.push(RigCondition {
+                pressure_bar,
+                fz,
+                speed_kmh: 40.0,
+                alpha_deg,
+                kappa: 0.0,
+                gamma_deg: 0.0,
+            });
+        }
+    }
     let run = |label: &str| -> Vec<RigRow> {
         let s = RigSettings { seed, unit: label.into(), ..Default::default() };
         conditions
@@ -575,18 +611,19 @@ pub fn span_check(
     };
     let master = run("rig");
     let car = run(unit);
-    let peaks = [Feature::Ex, Feature::Ey1f, Feature::Ey1r, Feature::Ey2f, Feature::Ey2r];
-    let mut num = [0.0; 3];
-    let mut den = [0.0; 3];
-    for (m, u) in master.iter().zip(&car) {
-        for f in peaks {
-            let g = gauge_of(f);
-            num[g] += m.features[f.index()] * u.features[f.index()];
-            den[g] += u.features[f.index()] * u.features[f.index()];
+    let mut c = UnitCorrection::identity(unit);
+    for (i, gain) in c.gain.iter_mut().enumerate() {
+        let (num, den) = master
+            .iter()
+            .zip(&car)
+            .map(|(m, u)| (m.features[i], u.features[i]))
+            .filter(|(m, u)| m.is_finite() && u.is_finite())
+            .fold((0.0, 0.0), |(n, d), (m, u)| (n + m * u, d + u * u));
+        if den > 0.0 {
+            *gain = num / den;
         }
     }
-    let gain: [f64; 3] = std::array::from_fn(|g| if den[g] > 0.0 { num[g] / den[g] } else { 1.0 });
-    std::array::from_fn(|i| gain[gauge_of(Feature::ALL[i])])
+    c
 }
 
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
@@ -624,11 +661,12 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
             None => serde_json::to_value(&doe).unwrap_or_default(),
         };
+        let architecture =
+            a.cascade.or_else(|| model.config.estimator.as_ref().map(|e| e.cascade)).unwrap_or_default();
         let mut learned =
-            learn_cascade(&rows, &CascadeSettings::default(), a.seed, doe_json, &sensor.preset)?;
+            learn_cascade(&rows, &CascadeSettings::new(architecture), a.seed, doe_json, &sensor.preset)?;
         for w in wheels {
-            let scale = span_check(tire, &sensor, w.name(), pressure_bar, a.seed);
-            learned.manifest.unit_scales.push((w.name().to_string(), scale));
+            learned.manifest.unit_corrections.push(span_check(tire, &sensor, w.name(), pressure_bar, a.seed));
         }
         let alpha: Vec<f64> = rows.iter().map(|r| r.condition.alpha_deg.to_radians()).collect();
         let fz: Vec<f64> = rows.iter().map(|r| r.condition.fz).collect();
@@ -643,14 +681,12 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             if axle == 0 { &model.config.tires.front_file } else { &model.config.tires.rear_file }
         );
         println!("{}", learned.report);
-        println!("Span check of the car's tires (scale per gauge ch1 / ch2 / ch3):\n");
-        for (u, s) in &learned.manifest.unit_scales {
-            println!(
-                "- {u}: {:.4} / {:.4} / {:.4}",
-                s[Feature::Ey1f.index()],
-                s[Feature::Ex.index()],
-                s[Feature::Ey2f.index()]
-            );
+        println!(
+            "Span check of the car's tires (gain per feature: {}):\n",
+            Feature::ALL.map(|f| f.name()).join(" / ")
+        );
+        for c in &learned.manifest.unit_corrections {
+            println!("- {}: {}", c.unit, c.gain.map(|g| format!("{g:.4}")).join(" / "));
         }
         println!("\nPacejka-fit baseline (seed Eq. 9, as its Table 2):\n\n{}", fit.to_markdown());
         eprintln!("wrote {}", axle_dir.join(MANIFEST).display());

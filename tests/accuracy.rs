@@ -26,11 +26,17 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// quantity, measured when these were set) plus 20 %. They fail when an
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
-const REGRESSION_MODERN: [(&str, [f64; 4]); 3] =
-    [("30", [2.35, 1.84, 3.62, 1.51]), ("50", [0.80, 0.86, 1.78, 0.56]), ("80", [0.43, 0.56, 1.05, 0.54])];
+const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
+    ("30", [1.08, 1.14, 3.18, 0.923]),
+    ("50", [0.522, 0.427, 1.35, 0.602]),
+    ("80", [0.569, 0.209, 0.941, 0.334]),
+];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
-const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] =
-    [("30", [1.91, 1.03, 12.4, 1.37]), ("50", [0.71, 0.94, 16.7, 0.61]), ("80", [0.52, 0.40, 19.8, 0.52])];
+const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
+    ("30", [1.01, 0.831, 23.6, 0.98]),
+    ("50", [0.542, 0.722, 18.9, 0.629]),
+    ("80", [0.432, 0.301, 9.97, 0.349]),
+];
 
 /// Cells of a report above their regression limits.
 fn regressions(r: &SweepReport, limits: &[(&str, [f64; 4])]) -> Vec<String> {

@@ -40,16 +40,46 @@ pub struct BlockDef {
     pub inputs: Vec<Source>,
 }
 
-/// The seed's architecture, in evaluation order.
-pub fn seed_blocks() -> Vec<BlockDef> {
-    use Feature::*;
-    use Source::{Estimate as E, Feature as F};
-    vec![
-        BlockDef { output: Quantity::Alpha, inputs: vec![F(OSy2), F(Ey2f), F(OSx)] },
-        BlockDef { output: Quantity::Fz, inputs: vec![F(Ey2f), F(Ey2r), F(Ex), E(Quantity::Alpha)] },
-        BlockDef { output: Quantity::Fy, inputs: vec![F(Ey1f), F(Ey2r), F(OSy2), E(Quantity::Alpha)] },
-        BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
-    ]
+/// A block structure of the cascade. Calibration learns the blocks of one; the
+/// manifest records them, so the runtime needs no knowledge of the choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Architecture {
+    /// The seed's Figure 9, as published.
+    #[default]
+    Seed,
+    /// Inputs chosen for what each quantity moves in the strain: Fz from the
+    /// peaks above their offsets (load-transfer and drift free); Fy from the
+    /// three offsets, which traction barely moves (the seed's Fy block takes
+    /// εy1f and εy2r, whose difference Fx shifts as much as Fy); α from F̂y
+    /// and F̂z through the tire's characteristic; Fx from the front/rear
+    /// asymmetry of both axial gauges.
+    Itire,
+}
+
+impl Architecture {
+    /// The blocks, in evaluation order.
+    pub fn blocks(self) -> Vec<BlockDef> {
+        use Feature::*;
+        use Source::{Estimate as E, Feature as F};
+        match self {
+            Architecture::Seed => vec![
+                BlockDef { output: Quantity::Alpha, inputs: vec![F(OSy2), F(Ey2f), F(OSx)] },
+                BlockDef { output: Quantity::Fz, inputs: vec![F(Ey2f), F(Ey2r), F(Ex), E(Quantity::Alpha)] },
+                BlockDef {
+                    output: Quantity::Fy,
+                    inputs: vec![F(Ey1f), F(Ey2r), F(OSy2), E(Quantity::Alpha)],
+                },
+                BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
+            ],
+            Architecture::Itire => vec![
+                BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
+                BlockDef { output: Quantity::Fy, inputs: vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)] },
+                BlockDef { output: Quantity::Alpha, inputs: vec![E(Quantity::Fy), E(Quantity::Fz), F(OSx)] },
+                BlockDef { output: Quantity::Fx, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
+            ],
+        }
+    }
 }
 
 /// A closed interval mapped onto [−1, 1] by the seed's Eq. 6.
@@ -111,11 +141,28 @@ pub struct Manifest {
     pub seed: u64,
     pub sensor_preset: String,
     pub blocks: Vec<BlockManifest>,
-    /// Per car-tire unit: scale factors applied to each feature before the
-    /// cascade, from the unit's span check on the rig (1 = no correction).
-    pub unit_scales: Vec<(String, [f64; Feature::COUNT])>,
+    /// Per car-tire unit: the gain of each feature onto the calibration
+    /// tire's, from the unit's span check on the rig.
+    pub unit_corrections: Vec<UnitCorrection>,
     /// The Pacejka-fit baseline (seed Eq. 9) fitted to the same rig data.
     pub baseline: Option<PacejkaFit>,
+}
+
+/// How one car tire's features map onto the calibration tire's: one gain
+/// per feature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnitCorrection {
+    pub unit: String,
+    pub gain: [f64; Feature::COUNT],
+}
+
+impl UnitCorrection {
+    pub fn identity(unit: &str) -> Self {
+        Self { unit: unit.into(), gain: [1.0; Feature::COUNT] }
+    }
+    pub fn apply(&self, f: Feature, value: f64) -> f64 {
+        self.gain[f.index()] * value
+    }
 }
 
 /// The offset feature of the gauge that gives each peak feature.
@@ -206,13 +253,14 @@ impl Cascade {
         Ok(())
     }
 
-    pub fn unit_scale(&self, unit: &str) -> [f64; Feature::COUNT] {
+    /// The span-check correction of a car tire (identity for unknown units).
+    pub fn unit_correction(&self, unit: &str) -> UnitCorrection {
         self.manifest
-            .unit_scales
+            .unit_corrections
             .iter()
-            .find(|(u, _)| u == unit)
-            .map(|(_, s)| *s)
-            .unwrap_or([1.0; Feature::COUNT])
+            .find(|c| c.unit == unit)
+            .cloned()
+            .unwrap_or_else(|| UnitCorrection::identity(unit))
     }
 
     pub fn scratches(&self) -> Vec<Scratch> {
@@ -261,7 +309,7 @@ impl Cascade {
 pub struct WheelEstimator {
     cascade: Arc<Cascade>,
     wheel: Wheel,
-    scale: [f64; Feature::COUNT],
+    correction: UnitCorrection,
     latest: [f64; Feature::COUNT],
     scratch: Vec<Scratch>,
     /// Feature permutation applied before the cascade (tests: a handicapped estimator).
@@ -270,9 +318,9 @@ pub struct WheelEstimator {
 
 impl WheelEstimator {
     pub fn new(cascade: Arc<Cascade>, wheel: Wheel) -> Self {
-        let scale = cascade.unit_scale(wheel.name());
+        let correction = cascade.unit_correction(wheel.name());
         let scratch = cascade.scratches();
-        Self { cascade, wheel, scale, latest: [f64::NAN; Feature::COUNT], scratch, shuffle: None }
+        Self { cascade, wheel, correction, latest: [f64::NAN; Feature::COUNT], scratch, shuffle: None }
     }
 
     /// A deliberately degraded estimator: features reach the wrong inputs.
@@ -289,7 +337,7 @@ impl WheelEstimator {
         if f.quality.is_fault_free() {
             for feat in Feature::ALL {
                 if let Some(v) = f.get(feat) {
-                    self.latest[feat.index()] = v * self.scale[feat.index()];
+                    self.latest[feat.index()] = self.correction.apply(feat, v);
                 }
             }
         } else {

@@ -137,6 +137,9 @@ pub struct RoadConfig {
 pub struct EstimatorRef {
     /// Folder with the calibrated `.fis` blocks and their manifest.
     pub dir: String,
+    /// Block structure `itire calibrate` learns into it: `seed` (default) or `itire`.
+    #[serde(default)]
+    pub cascade: crate::estimator::cascade::Architecture,
 }
 
 impl VehicleConfig {
