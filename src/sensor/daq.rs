@@ -388,6 +388,85 @@ impl Daq {
         temperature_c: f64,
         out: &mut [DaqSample],
     ) -> usize {
+        if self.faults_on {
+            return self.run_block_faulty(c, e, ctr, dec, n_out0, t_first, dt, temperature_c, out);
+        }
+        match self.channels[c].nst {
+            1 => self.run_block_clean::<1>(c, e, ctr, dec, n_out0, temperature_c, out),
+            2 => self.run_block_clean::<2>(c, e, ctr, dec, n_out0, temperature_c, out),
+            3 => self.run_block_clean::<3>(c, e, ctr, dec, n_out0, temperature_c, out),
+            _ => self.run_block_clean::<4>(c, e, ctr, dec, n_out0, temperature_c, out),
+        }
+    }
+
+    /// [`Self::run_block`] without faults, the channel state held in locals
+    /// and the filter length fixed (the hot path). Same arithmetic, in the
+    /// same order, as [`Self::sample_channel`].
+    #[allow(clippy::too_many_arguments)]
+    fn run_block_clean<const NST: usize>(
+        &mut self,
+        c: usize,
+        e: &[f64],
+        mut ctr: usize,
+        dec: usize,
+        n_out0: u64,
+        temperature_c: f64,
+        out: &mut [DaqSample],
+    ) -> usize {
+        let dt_temp = temperature_c - self.t_tare.unwrap_or(temperature_c);
+        let (lsb, inv, lo, hi) = (self.lsb, self.inv_lsb, self.min_code, self.max_code);
+        let (noise, drift_sigma) = (self.noise, self.drift_sigma);
+        let ch = &mut self.channels[c];
+        let mut f: [Biquad; NST] = std::array::from_fn(|i| ch.filter[i]);
+        let (gain, bias, tare) = (ch.k.gain, ch.k.bias, ch.tare);
+        let thermal = ch.k.thermal * dt_temp;
+        let mut drift = ch.drift;
+        let mut last = ch.last_in;
+        let mut k = 0usize;
+        for &x in e {
+            let mut x = gain * x;
+            for b in &mut f {
+                x = b.process(x);
+            }
+            last = x;
+            ctr += 1;
+            if ctr == dec {
+                ctr = 0;
+                let n = n_out0 + k as u64;
+                if n & (DRIFT_EVERY - 1) == 0 && n > 0 {
+                    drift += drift_sigma * fast_normal(&mut ch.noise);
+                }
+                let mut y = x + bias + drift + thermal;
+                if noise > 0.0 {
+                    y += noise * fast_normal(&mut ch.noise);
+                }
+                let code = quantize(y, inv, lo, hi);
+                out[k] =
+                    DaqSample { value: code as f64 * lsb - tare, clipped: code == hi || code == lo, code };
+                ch.last_code = code;
+                k += 1;
+            }
+        }
+        ch.filter[..NST].copy_from_slice(&f);
+        ch.last_in = last;
+        ch.drift = drift;
+        k
+    }
+
+    /// [`Self::run_block`] with fault injection.
+    #[allow(clippy::too_many_arguments)]
+    fn run_block_faulty(
+        &mut self,
+        c: usize,
+        e: &[f64],
+        ctr: usize,
+        dec: usize,
+        n_out0: u64,
+        t_first: f64,
+        dt: f64,
+        temperature_c: f64,
+        out: &mut [DaqSample],
+    ) -> usize {
         let nst = self.channels[c].nst;
         let gain = self.channels[c].k.gain;
         let mut f = self.channels[c].filter;
