@@ -19,7 +19,7 @@ pub mod strain;
 pub use config::{DaqConfig, ExtractConfig, FaultConfig, SensorConfig, StrainConfig, VariationConfig};
 pub use daq::{FaultEvent, FaultKind};
 pub use layout::{GaugeConfig, LayoutConfig, Orientation, Role};
-pub use strain::{GaugeModel, OperatingPoint, StrainModel};
+pub use strain::{GaugeModel, OperatingPoint, Patch, StrainModel};
 
 use crate::error::InputError;
 use crate::rng::Rng;
@@ -165,6 +165,8 @@ pub struct IntelligentTire {
     last_temp: f64,
     p0: Vec<GaugeParams>,
     p1: Vec<GaugeParams>,
+    /// [`StrainModel::reach`] of `p1`.
+    reach1: Vec<f64>,
     cut: Vec<f64>,
     /// Output samples of the current block: [gauge·CHUNK + k], times, encoder.
     block: Vec<DaqSample>,
@@ -284,6 +286,7 @@ impl IntelligentTire {
             last_temp: f64::NAN,
             p0: vec![GaugeParams::default(); n],
             p1: vec![GaugeParams::default(); n],
+            reach1: vec![0.0; n],
             cut: vec![0.0; n],
             block: vec![DaqSample { value: 0.0, clipped: false, code: 0 }; n * CHUNK],
             block_t: vec![0.0; CHUNK],
@@ -357,10 +360,20 @@ impl IntelligentTire {
         let ng = self.model.gauges.len();
         // Consecutive steps share a state: reuse its parameters.
         let reuse = self.last_next.as_ref() == Some(prev) && self.last_temp == temperature_c;
+        let patch0 = if reuse { None } else { Some(self.model.patch(&op0)) };
+        let patch1 = self.model.patch(&op1);
         for i in 0..ng {
-            self.p0[i] = if reuse { self.p1[i] } else { self.model.params(i, &op0) };
-            self.p1[i] = self.model.params(i, &op1);
-            self.cut[i] = self.model.cutoff(i, &self.p0[i], &self.p1[i]);
+            let reach0 = match &patch0 {
+                None => self.reach1[i],
+                Some(patch) => {
+                    self.p1[i] = self.model.params_in(i, &op0, patch);
+                    self.model.reach(i, &self.p1[i])
+                }
+            };
+            self.p0[i] = self.p1[i];
+            self.p1[i] = self.model.params_in(i, &op1, &patch1);
+            self.reach1[i] = self.model.reach(i, &self.p1[i]);
+            self.cut[i] = reach0.max(self.reach1[i]);
         }
         self.last_next = Some(*next);
         self.last_temp = temperature_c;

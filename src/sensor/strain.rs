@@ -126,6 +126,23 @@ impl GaugeParams {
     }
 }
 
+/// What the gauges of one tire share at one operating point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Patch {
+    /// Fz below the strain model's minimum: only the offsets remain.
+    pub airborne: bool,
+    /// Radial deflection ρ [m].
+    pub rho: f64,
+    /// Contact half-width b [m].
+    pub b: f64,
+    /// Fx / Fz.
+    pub fx_rel: f64,
+    /// Brush adhesion/sliding transitions of the circumferential (Fx) and
+    /// axial (F_lat) shear terms.
+    pub us_circ: f64,
+    pub us_axial: f64,
+}
+
 /// Below this contribution [µε] a kernel counts as zero (fast path).
 const KERNEL_TOL: f64 = 0.02;
 
@@ -263,60 +280,82 @@ impl StrainModel {
             + gm.os_kt * (op.temperature_c - 25.0)
     }
 
+    /// What all gauges share at `op`: deflection, half-width, edge-weight
+    /// ratio and the adhesion transitions (computed once per operating point).
+    pub fn patch(&self, op: &OperatingPoint) -> Patch {
+        let c = &self.constants;
+        if op.fz < c.fz_min {
+            return Patch { airborne: true, rho: 0.0, b: 0.0, fx_rel: 0.0, us_circ: 1.0, us_axial: 1.0 };
+        }
+        let rho = self.deflection(op);
+        let mu = |m: f64| if m > 0.0 { m } else { c.mu_default };
+        Patch {
+            airborne: false,
+            rho,
+            b: self.half_width(rho),
+            fx_rel: op.fx / op.fz,
+            us_circ: transition(op.fx, mu(op.mu_x), op.fz),
+            us_axial: transition(op.f_lat, mu(op.mu_y), op.fz),
+        }
+    }
+
     /// Shape parameters of gauge `i` at `op`.
     pub fn params(&self, i: usize, op: &OperatingPoint) -> GaugeParams {
+        self.params_in(i, op, &self.patch(op))
+    }
+
+    /// Shape parameters of gauge `i` at `op`, whose [`Self::patch`] is `patch`.
+    pub fn params_in(&self, i: usize, op: &OperatingPoint, patch: &Patch) -> GaugeParams {
         let c = &self.constants;
         let gm = &self.gauges[i];
         let os = self.offset(i, op);
-        if op.fz < c.fz_min {
+        if patch.airborne {
             return GaugeParams { os, amp: 0.0, a: 1e-4, wf: 1.0, wr: 1.0, us: 1.0, shear: 0.0 };
         }
-        let rho = self.deflection(op);
-        let b = self.half_width(rho);
         // One-sided load transfer: the loaded shoulder's deflection grows, the
         // unloaded one barely shrinks.
-        let eta = gm.y / b * (c.k_gamma * op.sin_gamma + c.k_f * op.f_lat / op.fz);
+        let eta = gm.y / patch.b * (c.k_gamma * op.sin_gamma + c.k_f * op.f_lat / op.fz);
         let m = match gm.orientation {
             Orientation::Axial => 1.0 + if eta > 0.0 { eta } else { c.r_u * eta },
             Orientation::Circumferential => 1.0 + c.circ_transfer * eta,
         }
         .clamp(c.m_min, c.m_max);
-        let rho_i = rho * m;
+        let rho_i = patch.rho * m;
         let a = self.half_length(rho_i);
-        let fx_rel = op.fx / op.fz;
-        let (k, force, mu, shear) = match gm.orientation {
-            Orientation::Circumferential => (c.k_x, op.fx, op.mu_x, c.c_m * op.fx),
-            Orientation::Axial => (c.k_xy, op.f_lat, op.mu_y, gm.y.signum() * c.c_s * op.f_lat),
+        let (k, us, shear) = match gm.orientation {
+            Orientation::Circumferential => (c.k_x, patch.us_circ, c.c_m * op.fx),
+            Orientation::Axial => (c.k_xy, patch.us_axial, gm.y.signum() * c.c_s * op.f_lat),
         };
-        let mu = if mu > 0.0 { mu } else { c.mu_default };
         // Edge weights stay positive even for |Fx| > Fz/k.
-        let wf = (1.0 + k * fx_rel).max(0.0);
-        let wr = (1.0 - k * fx_rel).max(0.0);
-        GaugeParams { os, amp: gm.sign * rho_i * 1e3, a, wf, wr, us: transition(force, mu, op.fz), shear }
+        let wf = (1.0 + k * patch.fx_rel).max(0.0);
+        let wr = (1.0 - k * patch.fx_rel).max(0.0);
+        GaugeParams { os, amp: gm.sign * rho_i * 1e3, a, wf, wr, us, shear }
     }
 
     /// |s| beyond which every kernel of gauge `i` is below `KERNEL_TOL` for
     /// both parameter sets (so only the offset remains).
     pub fn cutoff(&self, i: usize, p0: &GaugeParams, p1: &GaugeParams) -> f64 {
+        self.reach(i, p0).max(self.reach(i, p1))
+    }
+
+    /// |s| beyond which every kernel of gauge `i` with parameters `p` is
+    /// below `KERNEL_TOL`.
+    pub fn reach(&self, i: usize, p: &GaugeParams) -> f64 {
         let c = &self.constants;
         let amp_max = match self.gauges[i].orientation {
             Orientation::Circumferential => c.a_c.max(c.a_e),
             Orientation::Axial => c.b_e.max(c.b_c),
         };
-        let mut cut: f64 = 0.0;
-        for p in [p0, p1] {
-            let big = (p.amp.abs() * amp_max * p.wf.max(p.wr).max(1.0) / KERNEL_TOL).max(1.0);
-            let l = ln_upper(big);
-            let plateau = p.a * (1.0 + 0.5 * c.delta * l);
-            let edge = p.a + c.edge_offset + c.edge_width * l.sqrt();
-            let sh = ln_upper(p.shear.abs() / KERNEL_TOL);
-            let membrane = match self.gauges[i].orientation {
-                Orientation::Circumferential => p.a * (1.0 + c.membrane_tail * sh),
-                Orientation::Axial => p.a * (1.0 + 0.5 * c.delta * sh),
-            };
-            cut = cut.max(plateau).max(edge).max(membrane);
-        }
-        cut
+        let big = (p.amp.abs() * amp_max * p.wf.max(p.wr).max(1.0) / KERNEL_TOL).max(1.0);
+        let l = ln_upper(big);
+        let plateau = p.a * (1.0 + 0.5 * c.delta * l);
+        let edge = p.a + c.edge_offset + c.edge_width * l.sqrt();
+        let sh = ln_upper(p.shear.abs() / KERNEL_TOL);
+        let membrane = match self.gauges[i].orientation {
+            Orientation::Circumferential => p.a * (1.0 + c.membrane_tail * sh),
+            Orientation::Axial => p.a * (1.0 + 0.5 * c.delta * sh),
+        };
+        0.0f64.max(plateau).max(edge).max(membrane)
     }
 
     /// Strain [µε] of gauge `i` at arc coordinate `s` [m] from the patch
