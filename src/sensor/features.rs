@@ -525,7 +525,10 @@ impl Extractor {
     }
 }
 
-/// Spike threshold [µε] for an encoder step `dth` per sample.
+/// Spike threshold [µε] for an encoder step `dth` per sample. Not inlined:
+/// it is only needed for the rare candidate, and inlined, the compiler
+/// hoisted its division into every sample.
+#[inline(never)]
 fn spike_threshold(cfg: &ExtractConfig, r_liner: f64, dth: f64) -> f64 {
     if let Some(t) = cfg.spike_threshold_ue {
         return t;
