@@ -53,27 +53,45 @@ impl SlipLag {
         sigma_kappa: f64,
         sigma_alpha: f64,
     ) -> (f64, f64) {
-        let sk = if sigma_kappa.is_finite() { sigma_kappa.max(SIGMA_MIN) } else { SIGMA_MIN };
-        let sa = if sigma_alpha.is_finite() { sigma_alpha.max(SIGMA_MIN) } else { SIGMA_MIN };
-        let dt = if dt > 0.0 { dt } else { 0.0 };
-        let speed = if vcx.is_finite() { vcx.abs() } else { 0.0 };
-        self.u = relax(self.u, -vsx, speed / sk, dt);
-        self.v = relax(self.v, vsy, speed / sa, dt);
+        let sk = clean_sigma(sigma_kappa);
+        let sa = clean_sigma(sigma_alpha);
+        let speed = clean_speed(vcx);
+        self.u = relax(self.u, -vsx, speed / sk, clean_dt(dt));
         self.u = self.u.clamp(-KAPPA_STATE_LIMIT * sk, KAPPA_STATE_LIMIT * sk);
-        let vmax = ALPHA_STATE_LIMIT.tan() * sa;
-        self.v = self.v.clamp(-vmax, vmax);
         if !self.u.is_finite() {
             self.u = 0.0;
         }
+        self.step_lateral(dt, vsy, vcx, sigma_alpha);
+        (self.u / sk, (self.v / sa).atan())
+    }
+
+    /// Advances the lateral deflection v only, exactly as [`Self::step`] does
+    /// (for a caller that integrates u itself, e.g. with the wheel spin).
+    pub fn step_lateral(&mut self, dt: f64, vsy: f64, vcx: f64, sigma_alpha: f64) {
+        let sa = clean_sigma(sigma_alpha);
+        self.v = relax(self.v, vsy, clean_speed(vcx) / sa, clean_dt(dt));
+        let vmax = ALPHA_STATE_LIMIT.tan() * sa;
+        self.v = self.v.clamp(-vmax, vmax);
         if !self.v.is_finite() {
             self.v = 0.0;
         }
-        (self.u / sk, (self.v / sa).atan())
     }
 
     pub fn reset(&mut self) {
         *self = Self::default();
     }
+}
+
+fn clean_dt(dt: f64) -> f64 {
+    if dt > 0.0 { dt } else { 0.0 }
+}
+
+fn clean_sigma(sigma: f64) -> f64 {
+    if sigma.is_finite() { sigma.max(SIGMA_MIN) } else { SIGMA_MIN }
+}
+
+fn clean_speed(vcx: f64) -> f64 {
+    if vcx.is_finite() { vcx.abs() } else { 0.0 }
 }
 
 /// Exact solution of dx/dt = f − k·x over dt with f and k held.

@@ -142,8 +142,12 @@ fn quat_to_euler(q: Rotation) -> (f64, f64, f64) {
     let (x, y, z, w) = (q.x, q.y, q.z, q.w);
     let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
     let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    (roll, pitch, yaw)
+    (roll, pitch, quat_yaw(q))
+}
+
+fn quat_yaw(q: Rotation) -> f64 {
+    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
 impl Vehicle {
@@ -463,7 +467,7 @@ impl Vehicle {
         let body = &self.world.bodies[self.body];
         let p = body.translation();
         let q = *body.rotation();
-        let (_, _, yaw) = quat_to_euler(q);
+        let yaw = quat_yaw(q);
         let (steer_l, steer_r) = self.road_wheel_angles(self.controls.steer_sw);
 
         // Suspension deflections first: the anti-roll bars couple left and right.
@@ -561,7 +565,7 @@ impl Vehicle {
                 }
                 // The lateral deflection v follows its own first-order law;
                 // u is set by the coupled spin solve just below.
-                c.lag.step(dt, 0.0, vcy, vcx, sigma_k, sigma_a);
+                c.lag.step_lateral(dt, vcy, vcx, sigma_a);
                 c.lag.u = u1.clamp(-1.5 * sigma_k, 1.5 * sigma_k);
                 c.omega = w1;
                 c.spin_angle += w1 * dt;
