@@ -331,8 +331,10 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
 
     let mut step_index: usize = 0;
     let mut last_progress = 0.0;
+    // The state after a step is the state before the next one.
+    let mut state = car.state();
+    let mut after = car.tire_states();
     while !maneuver.finished() {
-        let state = car.state();
         if state.t > s.settings.max_duration {
             return Err(Error::Simulation {
                 t: state.t,
@@ -341,10 +343,9 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         }
         let cmd = maneuver.step(&observation(&state), dt);
         let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };
-        let before = car.tire_states();
         car.step(controls)?;
-        let after = car.tire_states();
-        let state = car.state();
+        let before = std::mem::replace(&mut after, car.tire_states());
+        state = car.state();
         step_index += 1;
 
         for (k, wheel) in Wheel::ALL.iter().enumerate() {
