@@ -355,18 +355,20 @@ impl IntelligentTire {
         if span.is_nan() || span <= 0.0 || !span.is_finite() {
             return;
         }
-        let op0 = OperatingPoint::from_state(prev, temperature_c, self.mirrored);
         let op1 = OperatingPoint::from_state(next, temperature_c, self.mirrored);
         let ng = self.model.gauges.len();
         // Consecutive steps share a state: reuse its parameters.
         let reuse = self.last_next.as_ref() == Some(prev) && self.last_temp == temperature_c;
-        let patch0 = if reuse { None } else { Some(self.model.patch(&op0)) };
+        let start = (!reuse).then(|| {
+            let op0 = OperatingPoint::from_state(prev, temperature_c, self.mirrored);
+            (op0, self.model.patch(&op0))
+        });
         let patch1 = self.model.patch(&op1);
         for i in 0..ng {
-            let reach0 = match &patch0 {
+            let reach0 = match &start {
                 None => self.reach1[i],
-                Some(patch) => {
-                    self.p1[i] = self.model.params_in(i, &op0, patch);
+                Some((op0, patch)) => {
+                    self.p1[i] = self.model.params_in(i, op0, patch);
                     self.model.reach(i, &self.p1[i])
                 }
             };
