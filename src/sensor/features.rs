@@ -90,11 +90,18 @@ struct Station {
 /// Streams samples, emits `Features` per closed passage.
 #[derive(Debug, Clone)]
 pub struct Extractor {
+    ctx: Context,
+    stations: Vec<Station>,
+}
+
+/// What the stations share (kept apart from them so that a station and the
+/// context can be borrowed at once in the per-sample path).
+#[derive(Debug, Clone)]
+struct Context {
     cfg: ExtractConfig,
     wheel: Wheel,
     r_liner: f64,
     group_delay: f64,
-    stations: Vec<Station>,
     /// (search, offset window lo, hi, patch half-angle) [rad].
     angles: (f64, f64, f64, f64),
     scratch: Vec<f64>,
@@ -152,12 +159,11 @@ impl Extractor {
                 dth_n: 0,
             })
             .collect();
-        Self {
+        let ctx = Context {
             cfg: cfg.clone(),
             wheel,
             r_liner,
             group_delay,
-            stations,
             angles: (
                 cfg.search_deg.to_radians(),
                 cfg.offset_window_deg[0].to_radians(),
@@ -166,11 +172,12 @@ impl Extractor {
             ),
             scratch: Vec::with_capacity(cap),
             smooth: Vec::with_capacity(cap),
-        }
+        };
+        Self { ctx, stations }
     }
 
     pub fn group_delay(&self) -> f64 {
-        self.group_delay
+        self.ctx.group_delay
     }
 
     /// One output sample: time, encoder angle [rad] (already aligned for the
@@ -194,12 +201,11 @@ impl Extractor {
         if n == 0 {
             return;
         }
-        let (search, w0, _, _) = self.angles;
-        for si in 0..self.stations.len() {
+        let (search, w0, _, _) = self.ctx.angles;
+        for st in &mut self.stations {
             // Fast skip: the whole block lies in one passage, outside both
             // windows, with nothing left to do there (closed, or before the
             // offset window of an already started passage).
-            let st = &self.stations[si];
             let (ba, bb) = (encs[0] + st.phi, encs[n - 1] + st.phi);
             let (ka, kb) = (fast_floor((ba + PI) * (1.0 / TAU)), fast_floor((bb + PI) * (1.0 / TAU)));
             let (tha, thb) = (ba - TAU * ka, bb - TAU * kb);
@@ -207,7 +213,6 @@ impl Extractor {
             let after = st.closed && tha >= search && thb >= search;
             let before = tha < w0 && thb < w0;
             if same && (after || before) && st.prev_tag == Tag::None {
-                let st = &mut self.stations[si];
                 if before {
                     st.saw_before = true;
                 }
@@ -221,16 +226,19 @@ impl Extractor {
                 continue;
             }
             for k in 0..n {
-                self.push_station(si, ts[k], encs[k], samples, stride, k, out);
+                self.ctx.push_station(st, ts[k], encs[k], samples, stride, k, out);
             }
         }
     }
+}
+
+impl Context {
 
     #[inline]
     #[allow(clippy::too_many_arguments)]
     fn push_station(
         &mut self,
-        si: usize,
+        st: &mut Station,
         t: f64,
         enc: f64,
         samples: &[DaqSample],
@@ -239,24 +247,22 @@ impl Extractor {
         out: &mut Vec<Features>,
     ) {
         let (cfg_search, w0, w1, half) = self.angles;
-        let big = enc + self.stations[si].phi;
+        let big = enc + st.phi;
         let kf = fast_floor((big + PI) * (1.0 / TAU));
         let kp = kf as i64;
         let th = big - TAU * kf;
-        let dth = th - self.stations[si].prev_th;
+        let dth = th - st.prev_th;
         // The automatic threshold is never below 300 µε: test cheaply first.
         let min_thr = self.cfg.spike_threshold_ue.unwrap_or(300.0);
 
         // Spike test of the previous sample, now that its right neighbour is here.
-        if self.stations[si].prev_tag == Tag::None {
-            let st = &mut self.stations[si];
+        if st.prev_tag == Tag::None {
             for (g, slot) in st.gauges.iter().enumerate() {
                 let tr = &mut st.track[g];
                 tr.x2 = tr.x1;
                 tr.x1 = samples[slot.channel * stride + k].value;
             }
         } else {
-            let st = &mut self.stations[si];
             for (g, slot) in st.gauges.iter().enumerate() {
                 let x0 = samples[slot.channel * stride + k].value;
                 let tr = &mut st.track[g];
@@ -286,20 +292,17 @@ impl Extractor {
             }
         }
 
-        if kp != self.stations[si].k {
-            let st = &self.stations[si];
+        if kp != st.k {
             if st.started && !st.closed && kp == st.k + 1 {
-                self.close(si, out);
+                self.close(st, out);
             }
-            self.reset(si, kp);
+            st.reset(kp);
         }
         if dth.is_finite() && dth.abs() < 0.5 {
-            let st = &mut self.stations[si];
             st.dth_sum += dth.abs();
             st.dth_n += 1;
         }
 
-        let st = &mut self.stations[si];
         st.prev_store = None;
         let tag = if st.closed {
             Tag::None
@@ -382,7 +385,7 @@ impl Extractor {
         st.prev_th = th;
         st.prev_tag = tag;
         if !st.closed && st.started && th >= cfg_search {
-            self.close(si, out);
+            self.close(st, out);
         }
     }
 
@@ -409,32 +412,8 @@ impl Extractor {
         }
     }
 
-    fn reset(&mut self, si: usize, k: i64) {
-        let st = &mut self.stations[si];
-        st.k = k;
-        st.started = true;
-        st.closed = false;
-        st.saw_before = false;
-        st.off_next = f64::NEG_INFINITY;
-        st.win_t.clear();
-        st.win_theta.clear();
-        st.stride = 1;
-        st.stride_ctr = 0;
-        st.n_patch = 0;
-        st.t_cross = f64::NAN;
-        st.dth_sum = 0.0;
-        st.dth_n = 0;
-        for tr in &mut st.track {
-            tr.off.clear();
-            tr.win.clear();
-            tr.flags_off = Quality::OK;
-            tr.flags_win = Quality::OK;
-        }
-    }
-
-    fn close(&mut self, si: usize, out: &mut Vec<Features>) {
+    fn close(&mut self, st: &mut Station, out: &mut Vec<Features>) {
         let cfg = &self.cfg;
-        let st = &mut self.stations[si];
         st.closed = true;
         // A passage we did not see from before the search window is partial.
         if !st.saw_before || !st.gauges.iter().any(|g| g.role != Role::None) {
@@ -522,6 +501,30 @@ impl Extractor {
                 .unwrap_or(st.prev_t)
         };
         out.push(Features { t: t - self.group_delay, wheel: self.wheel, station: st.index, values, quality });
+    }
+}
+
+impl Station {
+    fn reset(&mut self, k: i64) {
+        self.k = k;
+        self.started = true;
+        self.closed = false;
+        self.saw_before = false;
+        self.off_next = f64::NEG_INFINITY;
+        self.win_t.clear();
+        self.win_theta.clear();
+        self.stride = 1;
+        self.stride_ctr = 0;
+        self.n_patch = 0;
+        self.t_cross = f64::NAN;
+        self.dth_sum = 0.0;
+        self.dth_n = 0;
+        for tr in &mut self.track {
+            tr.off.clear();
+            tr.win.clear();
+            tr.flags_off = Quality::OK;
+            tr.flags_win = Quality::OK;
+        }
     }
 }
 
