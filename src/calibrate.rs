@@ -191,6 +191,9 @@ pub struct CascadeSettings {
     /// The α block learns only from conditions whose |Fy| is at most this
     /// share of the largest |Fy| at the same load and speed.
     pub max_utilisation: f64,
+    /// Weight of the second-difference penalty of the consequent fit; 0: fit
+    /// only the rules the data fire (the others keep Wang–Mendel's).
+    pub smoothness: f64,
 }
 
 impl CascadeSettings {
@@ -222,7 +225,11 @@ impl CascadeSettings {
                 })
                 .collect(),
         };
-        Self { blocks, hold_out_every: 7, fit_consequents: true, max_utilisation: 0.9 }
+        let smoothness = match architecture {
+            Architecture::Seed => 0.0,
+            Architecture::Itire => SMOOTHNESS,
+        };
+        Self { blocks, hold_out_every: 7, fit_consequents: true, max_utilisation: 0.9, smoothness }
     }
 }
 
@@ -249,6 +256,11 @@ const CONSEQUENT_HALF_WIDTH: f64 = 1e-3;
 const OUTPUT_SPAN: f64 = 1.25;
 /// Ridge weight pulling the fitted consequents toward Wang–Mendel's.
 const RIDGE: f64 = 1e-3;
+/// Second-difference weight of the smooth consequent fit (`itire` blocks).
+const SMOOTHNESS: f64 = 1e-2;
+/// Its ridge toward the Wang–Mendel centres: only enough to make the system
+/// definite (the penalty leaves multilinear functions free).
+const SMOOTH_RIDGE: f64 = 1e-6;
 
 fn truth_of(row: &RigRow, q: Quantity) -> f64 {
     match q {
@@ -315,9 +327,9 @@ fn fit_consequents(
     cols: &[Vec<f64>],
     ys: &[f64],
     ridge: f64,
+    smoothness: f64,
 ) -> Result<EngineDef> {
     use crate::estimator::fuzzy::{NoRule, SNorm, TNorm, Term};
-    use nalgebra::{DMatrix, DVector};
     let n_in = terms.len();
     let mut strides = vec![0; n_in];
     let mut stride = 1;
@@ -334,8 +346,50 @@ fn fit_consequents(
         cell_rule[cell] = r;
         c0.push(out_centres[rule.consequent[0].1]);
     }
-    // Only the rules some sample fires enter the solve.
-    let mut index = vec![usize::MAX; def.rules.len()];
+    let centre = if smoothness > 0.0 {
+        solve_smooth(&cell_rule, terms, &strides, &c0, cols, ys, smoothness, SMOOTH_RIDGE)
+    } else {
+        solve_fired(&cell_rule, terms, &c0, cols, ys, ridge)?
+    };
+    let centre: Vec<f64> = centre.iter().map(|c| c.clamp(-OUTPUT_SPAN + 0.05, OUTPUT_SPAN - 0.05)).collect();
+    let mut d = def.clone();
+    d.conjunction = TNorm::Prod;
+    d.implication = TNorm::Prod;
+    let out = &mut d.outputs[0];
+    out.aggregation = SNorm::Sum;
+    out.lock_range = true;
+    // Nearest-cell coverage makes every cell fire something; should none,
+    // the last estimate is kept.
+    out.no_rule = NoRule::HoldPrevious;
+    // The calibration range maps to ±1; a little room beyond it keeps the
+    // edge consequents whole (a cut triangle would bias the centroid).
+    out.min = -OUTPUT_SPAN;
+    out.max = OUTPUT_SPAN;
+    out.terms = centre
+        .iter()
+        .enumerate()
+        .map(|(r, &c)| Term::triangle(format!("r{r}"), c - half_width, c, c + half_width))
+        .collect();
+    for (r, rule) in d.rules.iter_mut().enumerate() {
+        rule.consequent = vec![(0, r)];
+    }
+    Ok(d)
+}
+
+/// Whether a rig condition's lateral force is below `max` of the largest
+/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
+/// Ridge least squares over the rules some sample fires; the others keep
+/// their Wang–Mendel (nearest-cell) centres.
+fn solve_fired(
+    cell_rule: &[usize],
+    terms: &[usize],
+    c0: &[f64],
+    cols: &[Vec<f64>],
+    ys: &[f64],
+    ridge: f64,
+) -> Result<Vec<f64>> {
+    use nalgebra::{DMatrix, DVector};
+    let mut index = vec![usize::MAX; c0.len()];
     let mut fired: Vec<usize> = Vec::new();
     let rows: Vec<Vec<(usize, f64)>> = (0..ys.len())
         .map(|k| {
@@ -373,36 +427,110 @@ fn fit_consequents(
         .cholesky()
         .map(|ch| ch.solve(&aty))
         .ok_or_else(|| Error::Other("consequent fit: singular normal equations".into()))?;
-    let mut centre = c0;
+    let mut centre = c0.to_vec();
     for (i, &r) in fired.iter().enumerate() {
-        centre[r] = solution[i].clamp(-OUTPUT_SPAN + 0.05, OUTPUT_SPAN - 0.05);
+        centre[r] = solution[i];
     }
-    let mut d = def.clone();
-    d.conjunction = TNorm::Prod;
-    d.implication = TNorm::Prod;
-    let out = &mut d.outputs[0];
-    out.aggregation = SNorm::Sum;
-    out.lock_range = true;
-    // Nearest-cell coverage makes every cell fire something; should none,
-    // the last estimate is kept.
-    out.no_rule = NoRule::HoldPrevious;
-    // The calibration range maps to ±1; a little room beyond it keeps the
-    // edge consequents whole (a cut triangle would bias the centroid).
-    out.min = -OUTPUT_SPAN;
-    out.max = OUTPUT_SPAN;
-    out.terms = centre
-        .iter()
-        .enumerate()
-        .map(|(r, &c)| Term::triangle(format!("r{r}"), c - half_width, c, c + half_width))
-        .collect();
-    for (r, rule) in d.rules.iter_mut().enumerate() {
-        rule.consequent = vec![(0, r)];
-    }
-    Ok(d)
+    Ok(centre)
 }
 
-/// Whether a rig condition's lateral force is below `max` of the largest
-/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
+/// Least squares over every rule with a second-difference penalty along each
+/// input axis (weight `smoothness`): where the data leave cells empty (off
+/// the rig's manifold, e.g. a car tire whose offsets differ a little from the
+/// rig tire's), the consequents continue the fitted surface linearly instead
+/// of copying the nearest learned cell. Matrix-free conjugate gradients with
+/// a fixed operation order, so the result is deterministic.
+#[allow(clippy::too_many_arguments)]
+fn solve_smooth(
+    cell_rule: &[usize],
+    terms: &[usize],
+    strides: &[usize],
+    c0: &[f64],
+    cols: &[Vec<f64>],
+    ys: &[f64],
+    smoothness: f64,
+    ridge: f64,
+) -> Vec<f64> {
+    let n = c0.len();
+    let rows: Vec<Vec<(usize, f64)>> = (0..ys.len())
+        .map(|k| {
+            let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
+            active_cells(&x, terms)
+                .into_iter()
+                .filter(|&(c, _)| cell_rule[c] != usize::MAX)
+                .map(|(c, w)| (cell_rule[c], w))
+                .collect()
+        })
+        .collect();
+    // (left, centre, right) rules of every interior cell, per axis.
+    let mut triples: Vec<[usize; 3]> = Vec::new();
+    for (cell, &r) in cell_rule.iter().enumerate() {
+        if r == usize::MAX {
+            continue;
+        }
+        for (i, &nt) in terms.iter().enumerate() {
+            let idx = (cell / strides[i]) % nt;
+            if idx == 0 || idx + 1 == nt {
+                continue;
+            }
+            let (l, rr) = (cell_rule[cell - strides[i]], cell_rule[cell + strides[i]]);
+            if l != usize::MAX && rr != usize::MAX {
+                triples.push([l, r, rr]);
+            }
+        }
+    }
+    let apply = |c: &[f64], out: &mut [f64]| {
+        for (o, &ci) in out.iter_mut().zip(c) {
+            *o = ridge * ci;
+        }
+        for row in &rows {
+            let v: f64 = row.iter().map(|&(r, w)| w * c[r]).sum();
+            for &(r, w) in row {
+                out[r] += w * v;
+            }
+        }
+        for &[l, m, r] in &triples {
+            let d = smoothness * (c[l] - 2.0 * c[m] + c[r]);
+            out[l] += d;
+            out[m] -= 2.0 * d;
+            out[r] += d;
+        }
+    };
+    let mut b: Vec<f64> = c0.iter().map(|&c| ridge * c).collect();
+    for (row, &y) in rows.iter().zip(ys) {
+        for &(r, w) in row {
+            b[r] += w * y;
+        }
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut x = c0.to_vec();
+    let mut ax = vec![0.0; n];
+    apply(&x, &mut ax);
+    let mut r: Vec<f64> = b.iter().zip(&ax).map(|(b, a)| b - a).collect();
+    let mut p = r.clone();
+    let mut rr = dot(&r, &r);
+    let tol = 1e-24 * dot(&b, &b).max(1e-300);
+    let mut ap = vec![0.0; n];
+    for _ in 0..20 * n {
+        if rr <= tol {
+            break;
+        }
+        apply(&p, &mut ap);
+        let alpha = rr / dot(&p, &ap);
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * ap[i];
+        }
+        let rr_new = dot(&r, &r);
+        let beta = rr_new / rr;
+        for i in 0..n {
+            p[i] = r[i] + beta * p[i];
+        }
+        rr = rr_new;
+    }
+    x
+}
+
 fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
     let c = &row.condition;
     let peak = all
@@ -501,8 +629,15 @@ pub fn learn_cascade(
         let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
         let mut engine_def = learned.engine.def().clone();
         if settings.fit_consequents {
-            engine_def =
-                fit_consequents(&engine_def, &ls.input_terms, CONSEQUENT_HALF_WIDTH, &cols, &ys, RIDGE)?;
+            engine_def = fit_consequents(
+                &engine_def,
+                &ls.input_terms,
+                CONSEQUENT_HALF_WIDTH,
+                &cols,
+                &ys,
+                RIDGE,
+                settings.smoothness,
+            )?;
         }
         engine_def.name = format!("{}_block", def.output.name());
         blocks.push(BlockManifest {

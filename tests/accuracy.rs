@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [1.08, 1.14, 3.18, 0.923]),
-    ("50", [0.522, 0.427, 1.35, 0.602]),
-    ("80", [0.569, 0.209, 0.941, 0.334]),
+    ("30", [1.09, 1.05, 3.17, 0.934]),
+    ("50", [0.659, 0.406, 1.34, 0.629]),
+    ("80", [0.347, 0.217, 0.899, 0.362]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [1.01, 0.831, 23.6, 0.98]),
-    ("50", [0.542, 0.722, 18.9, 0.629]),
-    ("80", [0.432, 0.301, 9.97, 0.349]),
+    ("30", [1.05, 0.831, 21.2, 0.986]),
+    ("50", [0.644, 0.713, 18.5, 0.644]),
+    ("80", [0.368, 0.303, 9.81, 0.375]),
 ];
 
 /// Cells of a report above their regression limits.

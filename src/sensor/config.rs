@@ -277,6 +277,12 @@ pub struct ExtractConfig {
     pub encoder_counts: u32,
     /// Out-of-patch offset window [deg], before the patch. Default [-150, -60].
     pub offset_window_deg: [f64; 2],
+    /// Also take the mirrored window after the patch ([60, 150] by default):
+    /// the offset then stands for the passage instant rather than 105° before
+    /// it, and the passage closes at the window's end. Default false: in the
+    /// sweep it removed the offsets' lag but made Fz and Fx worse (the F3
+    /// car's worst cells at 80 km/h, Fz 0.17 → 0.22, Fx 0.78 → 0.89).
+    pub offset_mirror: bool,
     /// At most this many samples (spread over the window) enter the offset
     /// median. Default 512.
     pub offset_samples: usize,
@@ -310,6 +316,7 @@ impl Default for ExtractConfig {
         Self {
             encoder_counts: 1024,
             offset_window_deg: [-150.0, -60.0],
+            offset_mirror: false,
             offset_samples: 512,
             search_deg: 30.0,
             patch_half_deg: 7.0,

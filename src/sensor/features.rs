@@ -4,15 +4,19 @@
 //! Per station, the encoder gives the station angle θ from the patch centre
 //! (the mounting angle is a calibration constant; the anti-alias group delay is
 //! a known DAQ property and is compensated). Each passage keeps:
-//! - an offset window (default θ ∈ [−150°, −60°], before the patch), thinned
-//!   to at most `offset_samples` samples → robust offset = median;
+//! - an offset window (default θ ∈ [−150°, −60°] before the patch; optionally
+//!   also its mirror [60°, 150°] after it), thinned to at most
+//!   `offset_samples` samples → robust offset = median. Both sides centre the
+//!   offset on the passage in time; one side alone lags by its centre angle
+//!   (105°: 33 ms at 50 km/h);
 //! - a search window θ ∈ [−search, +search] (default ±30°), every sample
 //!   (thinned ×2, ×4, … only at crawling speed, to stay within
 //!   `buffer_capacity`) → zero-phase quadratic Savitzky–Golay smoothing,
 //!   maxima (axial: front θ < 0 and rear θ ≥ 0; circumferential: one), 3-point
 //!   parabolic sub-sample refinement.
 //!
-//! The passage closes at θ = +search, so the latency is a few ms. Peaks are
+//! The passage closes at θ = +search (a few ms of latency), or at the end of
+//! the mirrored offset window. Peaks are
 //! **absolute** tared values (not peak − offset), like the seed's Figure 3; the
 //! offsets are separate features. Faults are detected on every sample while
 //! streaming: missing samples (DROPOUT), ADC codes at a rail (SATURATED),
@@ -104,6 +108,8 @@ struct Context {
     group_delay: f64,
     /// (search, offset window lo, hi, patch half-angle) [rad].
     angles: (f64, f64, f64, f64),
+    /// The passage closes at this station angle [rad].
+    close_at: f64,
     scratch: Vec<f64>,
     smooth: Vec<f64>,
 }
@@ -170,6 +176,11 @@ impl Extractor {
                 cfg.offset_window_deg[1].to_radians(),
                 cfg.patch_half_deg.to_radians(),
             ),
+            close_at: if cfg.offset_mirror {
+                -cfg.offset_window_deg[0].to_radians()
+            } else {
+                cfg.search_deg.to_radians()
+            },
             scratch: Vec::with_capacity(cap),
             smooth: Vec::with_capacity(cap),
         };
@@ -303,9 +314,10 @@ impl Context {
         }
 
         st.prev_store = None;
+        let in_offset = (th >= w0 && th <= w1) || (self.cfg.offset_mirror && th >= -w1 && th <= -w0);
         let tag = if st.closed {
             Tag::None
-        } else if th >= w0 && th <= w1 {
+        } else if in_offset {
             Tag::Offset
         } else if th >= -cfg_search && th < cfg_search {
             Tag::Window
@@ -319,7 +331,8 @@ impl Context {
             Tag::Offset => {
                 let store = th >= st.off_next;
                 if store {
-                    st.off_next = th + (w1 - w0) / self.cfg.offset_samples as f64;
+                    let sides = if self.cfg.offset_mirror { 2.0 } else { 1.0 };
+                    st.off_next = th + sides * (w1 - w0) / self.cfg.offset_samples as f64;
                 }
                 for (g, slot) in st.gauges.iter().enumerate() {
                     let s = samples[slot.channel * stride + k];
@@ -383,7 +396,7 @@ impl Context {
         st.prev_t = t;
         st.prev_th = th;
         st.prev_tag = tag;
-        if !st.closed && st.started && th >= cfg_search {
+        if !st.closed && st.started && th >= self.close_at {
             self.close(st, out);
         }
     }
