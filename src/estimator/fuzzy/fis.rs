@@ -74,6 +74,26 @@ fn strip_comment(line: &str) -> &str {
     line
 }
 
+/// A `.fis` T-norm name (AndMethod, ImpMethod).
+fn fis_tnorm(name: &str) -> std::result::Result<TNorm, String> {
+    match name {
+        "min" => Ok(TNorm::Min),
+        "prod" => Ok(TNorm::Prod),
+        m => Err(format!("`{m}` is not supported (min, prod)")),
+    }
+}
+
+/// A `.fis` S-norm name (OrMethod; AggMethod also takes `sum`).
+fn fis_snorm(name: &str, allow_sum: bool) -> std::result::Result<SNorm, String> {
+    match name {
+        "max" => Ok(SNorm::Max),
+        "probor" => Ok(SNorm::Probor),
+        "sum" if allow_sum => Ok(SNorm::Sum),
+        m if allow_sum => Err(format!("`{m}` is not supported (max, probor, sum)")),
+        m => Err(format!("`{m}` is not supported (max, probor)")),
+    }
+}
+
 fn unquote(v: &str) -> String {
     v.trim().trim_matches('\'').to_string()
 }
@@ -166,59 +186,10 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                 "NumInputs" => counts[0] = Some((int(value)?, ln)),
                 "NumOutputs" => counts[1] = Some((int(value)?, ln)),
                 "NumRules" => counts[2] = Some((int(value)?, ln)),
-                "AndMethod" => {
-                    conj = match unquote(value).as_str() {
-                        "min" => TNorm::Min,
-                        "prod" => TNorm::Prod,
-                        m => {
-                            return Err(err(
-                                ln,
-                                key,
-                                format!("AndMethod `{m}` is not supported (min, prod)"),
-                            ));
-                        }
-                    }
-                }
-                "OrMethod" => {
-                    disj = match unquote(value).as_str() {
-                        "max" => SNorm::Max,
-                        "probor" => SNorm::Probor,
-                        m => {
-                            return Err(err(
-                                ln,
-                                key,
-                                format!("OrMethod `{m}` is not supported (max, probor)"),
-                            ));
-                        }
-                    }
-                }
-                "ImpMethod" => {
-                    imp = match unquote(value).as_str() {
-                        "min" => TNorm::Min,
-                        "prod" => TNorm::Prod,
-                        m => {
-                            return Err(err(
-                                ln,
-                                key,
-                                format!("ImpMethod `{m}` is not supported (min, prod)"),
-                            ));
-                        }
-                    }
-                }
-                "AggMethod" => {
-                    agg = match unquote(value).as_str() {
-                        "max" => SNorm::Max,
-                        "probor" => SNorm::Probor,
-                        "sum" => SNorm::Sum,
-                        m => {
-                            return Err(err(
-                                ln,
-                                key,
-                                format!("AggMethod `{m}` is not supported (max, probor, sum)"),
-                            ));
-                        }
-                    }
-                }
+                "AndMethod" => conj = fis_tnorm(&unquote(value)).map_err(|m| err(ln, key, m))?,
+                "OrMethod" => disj = fis_snorm(&unquote(value), false).map_err(|m| err(ln, key, m))?,
+                "ImpMethod" => imp = fis_tnorm(&unquote(value)).map_err(|m| err(ln, key, m))?,
+                "AggMethod" => agg = fis_snorm(&unquote(value), true).map_err(|m| err(ln, key, m))?,
                 "DefuzzMethod" => {
                     let m = unquote(value);
                     if m != "centroid" {
