@@ -422,6 +422,9 @@ impl Daq {
         let thermal = ch.k.thermal * dt_temp;
         let mut drift = ch.drift;
         let mut last = ch.last_in;
+        let mut last_code = ch.last_code;
+        // A local copy keeps the generator in registers (written back below).
+        let mut rng = ch.noise.clone();
         let mut k = 0usize;
         for &x in e {
             let mut x = gain * x;
@@ -434,22 +437,24 @@ impl Daq {
                 ctr = 0;
                 let n = n_out0 + k as u64;
                 if n & (DRIFT_EVERY - 1) == 0 && n > 0 {
-                    drift += drift_sigma * fast_normal(&mut ch.noise);
+                    drift += drift_sigma * fast_normal(&mut rng);
                 }
                 let mut y = x + bias + drift + thermal;
                 if noise > 0.0 {
-                    y += noise * fast_normal(&mut ch.noise);
+                    y += noise * fast_normal(&mut rng);
                 }
                 let code = quantize(y, inv, lo, hi);
                 out[k] =
                     DaqSample { value: code as f64 * lsb - tare, clipped: code == hi || code == lo, code };
-                ch.last_code = code;
+                last_code = code;
                 k += 1;
             }
         }
         ch.filter[..NST].copy_from_slice(&f);
         ch.last_in = last;
+        ch.last_code = last_code;
         ch.drift = drift;
+        ch.noise = rng;
         k
     }
 

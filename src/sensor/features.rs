@@ -233,7 +233,6 @@ impl Extractor {
 }
 
 impl Context {
-
     #[inline]
     #[allow(clippy::too_many_arguments)]
     fn push_station(
