@@ -131,6 +131,8 @@ pub struct Vehicle {
     corners: [Corner; 4],
     t: f64,
     controls: Controls,
+    /// [`Self::state`], computed once when the car moves (reset, step).
+    car_state: CarState,
     prev_velocity: Vector,
     accel_world: Vector,
     pub clamp_counts: ClampCounts,
@@ -236,6 +238,7 @@ impl Vehicle {
             corners,
             t: 0.0,
             controls: Controls::default(),
+            car_state: CarState::default(),
             prev_velocity: Vector::ZERO,
             accel_world: Vector::ZERO,
             clamp_counts: ClampCounts::default(),
@@ -283,6 +286,7 @@ impl Vehicle {
             corner.fx_prev = 0.0;
         }
         self.update_tire_states_only();
+        self.car_state = self.compute_state();
     }
 
     pub fn time(&self) -> f64 {
@@ -315,6 +319,10 @@ impl Vehicle {
     }
 
     pub fn state(&self) -> CarState {
+        self.car_state
+    }
+
+    fn compute_state(&self) -> CarState {
         let body = &self.world.bodies[self.body];
         let p = body.translation();
         let q = *body.rotation();
@@ -391,11 +399,12 @@ impl Vehicle {
         for c in &mut self.corners {
             c.state.t = self.t;
         }
+        self.car_state = self.compute_state();
         self.check_health()
     }
 
     fn check_health(&self) -> Result<()> {
-        let s = self.state();
+        let s = &self.car_state;
         let finite = s.position.iter().chain(s.quaternion.iter()).all(|x| x.is_finite())
             && s.vx.is_finite()
             && s.vy.is_finite()
