@@ -299,9 +299,11 @@ fn check_terms(var: &str, terms: &[Term]) -> Result<(), String> {
     if terms.is_empty() {
         return Err(format!("variable `{var}` has no terms"));
     }
-    for (i, t) in terms.iter().enumerate() {
+    // A set, not a scan: calibrated blocks carry one output term per rule (6561).
+    let mut seen = std::collections::HashSet::with_capacity(terms.len());
+    for t in terms {
         t.validate().map_err(|e| format!("variable `{var}`: {e}"))?;
-        if terms[..i].iter().any(|u| u.name == t.name) {
+        if !seen.insert(t.name.as_str()) {
             return Err(format!("variable `{var}`: term `{}` defined twice", t.name));
         }
     }
