@@ -708,6 +708,25 @@ pub fn learn_cascade(
     Ok(Learned { manifest, defs, report, held_out: acc, held_out_free_rolling: acc_free })
 }
 
+/// Normalized errors of a cascade on rig rows (α, Fz, Fx, Fy): all rows, and
+/// those below the force peak (where α is observable).
+pub fn score_on_rig(cascade: &Cascade, rows: &[RigRow], max_utilisation: f64) -> [[ErrorAccumulator; 4]; 2] {
+    let usable: Vec<&RigRow> = rows.iter().filter(|r| r.features.iter().all(|v| v.is_finite())).collect();
+    let mut scratch = cascade.scratches();
+    let mut acc = [[ErrorAccumulator::default(); 4]; 2];
+    for r in &usable {
+        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+        let below_peak = unsaturated(r, &usable, max_utilisation);
+        for q in Quantity::ALL {
+            acc[0][q as usize].push(truth_of(r, q), e[q as usize]);
+            if below_peak {
+                acc[1][q as usize].push(truth_of(r, q), e[q as usize]);
+            }
+        }
+    }
+    acc
+}
+
 /// Span check of one car tire on the rig: a few loads in straight running
 /// and at ±2° slip, the same conditions for the calibration tire; one gain
 /// per feature (least squares through the origin) maps the unit's features
@@ -798,8 +817,21 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         };
         let architecture =
             a.cascade.or_else(|| model.config.estimator.as_ref().map(|e| e.cascade)).unwrap_or_default();
-        let mut learned =
-            learn_cascade(&rows, &CascadeSettings::new(architecture), a.seed, doe_json, &sensor.preset)?;
+        let settings = CascadeSettings::new(architecture);
+        let mut learned = learn_cascade(&rows, &settings, a.seed, doe_json, &sensor.preset)?;
+        // Conditions between the learning levels, with their own noise.
+        let off_grid = match &a.rig {
+            Some(_) => None,
+            None => {
+                let mid = doe.midpoints();
+                let rig_settings = RigSettings { seed: a.seed + 1, ..Default::default() };
+                let pb = progress(mid.conditions().len() as u64, &format!("off-grid check, {dir} tire"));
+                let rows = rig::run_doe(tire, &sensor, &mid, &rig_settings, Some(&pb));
+                pb.finish_and_clear();
+                let cascade = Cascade::from_parts(learned.manifest.clone(), learned.defs.clone())?;
+                Some((mid.conditions().len(), score_on_rig(&cascade, &rows, settings.max_utilisation)))
+            }
+        };
         for w in wheels {
             learned.manifest.unit_corrections.push(span_check(tire, &sensor, w.name(), pressure_bar, a.seed));
         }
@@ -816,6 +848,19 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             if axle == 0 { &model.config.tires.front_file } else { &model.config.tires.rear_file }
         );
         println!("{}", learned.report);
+        if let Some((n, [all, below_peak])) = &off_grid {
+            let e = |acc: &[ErrorAccumulator; 4]| {
+                [Quantity::Alpha, Quantity::Fz, Quantity::Fx, Quantity::Fy]
+                    .map(|q| format!("{:.4}", acc[q as usize].normalized_error()))
+                    .join(" / ")
+            };
+            println!(
+                "Off the learning grid ({n} conditions at the mid-points of every level, own noise), \
+                 E for α / Fz / Fx / Fy: {} (below the force peak: {}).\n",
+                e(all),
+                e(below_peak)
+            );
+        }
         println!(
             "Span check of the car's tires (gain per feature: {}):\n",
             Feature::ALL.map(|f| f.name()).join(" / ")

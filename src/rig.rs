@@ -72,6 +72,24 @@ impl Doe {
         }
     }
 
+    /// The mid-points between consecutive levels of every factor (a factor
+    /// with one level keeps it): conditions no learning run visits, to see how
+    /// an estimator does between the levels it learned from.
+    pub fn midpoints(&self) -> Doe {
+        let mid = |v: &Vec<f64>| -> Vec<f64> {
+            if v.len() < 2 { v.clone() } else { v.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect() }
+        };
+        Doe {
+            name: format!("{}-midpoints", self.name),
+            pressure_bar: mid(&self.pressure_bar),
+            fz: mid(&self.fz),
+            speed_kmh: mid(&self.speed_kmh),
+            alpha_deg: mid(&self.alpha_deg),
+            kappa: mid(&self.kappa),
+            gamma_deg: mid(&self.gamma_deg),
+        }
+    }
+
     pub fn conditions(&self) -> Vec<RigCondition> {
         let mut out = Vec::new();
         for &pressure_bar in &self.pressure_bar {

@@ -2,8 +2,8 @@
 //! `itire calibrate` produces, bit for bit; the cascade's errors on held-out
 //! rig conditions; the rig itself.
 
-use itire::calibrate::{CascadeSettings, learn_cascade};
-use itire::estimator::cascade::Architecture;
+use itire::calibrate::{CascadeSettings, learn_cascade, score_on_rig};
+use itire::estimator::cascade::{Architecture, Cascade};
 use itire::rig::{self, Doe, RigSettings};
 use itire::scenario::{AXLE_DIRS, default_vehicle_path, sensor_config};
 use itire::types::Feature;
@@ -80,6 +80,31 @@ fn the_cars_cascade_meets_the_seed_targets_on_held_out_rig_conditions() {
     // Over all conditions α stays large: past the force peak the strains no
     // longer change with it. Guard against regressions only.
     assert!(e[0] < 0.40, "α {}", e[0]);
+}
+
+/// Between the learning levels (the DOE's mid-points, their own noise) the
+/// car's cascade still meets the seed's held-out targets for Fz, Fx and Fy.
+#[test]
+fn the_cars_cascade_holds_between_the_learning_levels() {
+    let vehicle = default_vehicle_path();
+    let model = VehicleModel::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let settings = CascadeSettings::new(Architecture::Itire);
+    let learned = learn_cascade(&front_rig_rows(), &settings, 1, serde_json::Value::Null, "modern").unwrap();
+    let cascade = Cascade::from_parts(learned.manifest, learned.defs).unwrap();
+    let mid = Doe::vehicle(1.2).midpoints();
+    let rows =
+        rig::run_doe(&model.front_tire, &sensor, &mid, &RigSettings { seed: 2, ..Default::default() }, None);
+    let [all, below_peak] = score_on_rig(&cascade, &rows, settings.max_utilisation);
+    let e: [f64; 4] = std::array::from_fn(|q| all[q].normalized_error());
+    let a = below_peak[0].normalized_error();
+    eprintln!(
+        "off-grid E: α {:.4} (below the peak {a:.4}) Fz {:.4} Fx {:.4} Fy {:.4}",
+        e[0], e[1], e[2], e[3]
+    );
+    assert!(e[1] < 0.05 && e[2] < 0.20 && e[3] < 0.10, "{e:?}");
+    // α below the force peak is at the seed's target (0.05) within 20 %.
+    assert!(a < 0.06, "α below the peak {a}");
 }
 
 /// The seed's own block structure, learned the same way: guards only.
