@@ -367,10 +367,13 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                     scores[k].estimates += 1;
                     if e.t >= s.settings.warmup {
                         let truth = lerp_state(&before[k], &after[k], e.t);
-                        for q in Quantity::ALL {
+                        // Each quantity at the passages that bring it news.
+                        for q in Quantity::ALL.into_iter().filter(|&q| e.fresh[q as usize]) {
                             scores[k].passage[q as usize].push(q.of_state(&truth), q.of_estimate(&e));
                         }
-                        if let Some(b) = &baselines[k] {
+                        if let Some(b) = &baselines[k]
+                            && e.fresh[Quantity::Fy as usize]
+                        {
                             scores[k].baseline_fy_passage.push(truth.fy, baseline_fy(b, *wheel, &truth));
                         }
                     }

@@ -355,7 +355,7 @@ pub fn to_markdown(r: &SweepReport) -> String {
     let _ = writeln!(
         s,
         "## Table 1 — normalized error E = ε/σ of the fuzzy estimator (ours / seed)\n\n\
-         Passage-instant scoring (estimate vs. truth when its newest gauge crossed the patch centre); \
+         Passage-instant scoring (each quantity vs. truth when a gauge its block reads crossed the patch centre); \
          sensor preset `{}`, seed {}. α in the ISO-W convention (tan α = Vcy/|Vcx|).\n",
         r.sensor_preset, r.seed
     );

@@ -220,6 +220,10 @@ pub struct Estimate {
     pub fx: f64,
     pub fy: f64,
     pub quality: Quality,
+    /// Per quantity (indexed by `Quantity as usize`): whether this passage
+    /// carried a feature its block reads. The others repeat an estimate made
+    /// at an earlier passage, and passage-instant scoring skips them.
+    pub fresh: [bool; 4],
 }
 
 /// The four estimated / true quantities, in the order of the seed's Table 1.

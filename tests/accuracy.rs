@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [1.09, 1.05, 3.17, 0.934]),
-    ("50", [0.659, 0.406, 1.34, 0.629]),
-    ("80", [0.347, 0.217, 0.899, 0.362]),
+    ("30", [1.09, 0.8, 3.17, 0.934]),
+    ("50", [0.659, 0.368, 1.34, 0.629]),
+    ("80", [0.347, 0.19, 0.899, 0.362]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [1.05, 0.831, 21.2, 0.986]),
-    ("50", [0.644, 0.713, 18.5, 0.644]),
-    ("80", [0.368, 0.303, 9.81, 0.375]),
+    ("30", [1.05, 0.494, 21.2, 0.986]),
+    ("50", [0.644, 0.683, 18.5, 0.644]),
+    ("80", [0.368, 0.274, 9.81, 0.375]),
 ];
 
 /// Cells of a report above their regression limits.

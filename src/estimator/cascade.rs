@@ -198,6 +198,9 @@ struct Block {
 /// A loaded, ready-to-run cascade (shared by the four wheels).
 pub struct Cascade {
     blocks: Vec<Block>,
+    /// Per output quantity, the features it depends on through its block and
+    /// the blocks upstream of it.
+    depends: [[bool; Feature::COUNT]; 4],
     pub manifest: Manifest,
     pub baseline: Option<PacejkaFit>,
 }
@@ -224,8 +227,19 @@ impl Cascade {
                 output_range: bm.output_range,
             });
         }
+        let mut depends = [[false; Feature::COUNT]; 4];
+        for b in &blocks {
+            let mut d = [false; Feature::COUNT];
+            for src in &b.def.inputs {
+                match *src {
+                    Source::Feature(f) => d[f.index()] = true,
+                    Source::Estimate(q) => (0..Feature::COUNT).for_each(|i| d[i] |= depends[q as usize][i]),
+                }
+            }
+            depends[b.def.output as usize] = d;
+        }
         let baseline = manifest.baseline;
-        Ok(Cascade { blocks, manifest, baseline })
+        Ok(Cascade { blocks, depends, manifest, baseline })
     }
 
     pub fn load(dir: &Path) -> Result<Cascade> {
@@ -334,9 +348,11 @@ impl WheelEstimator {
         // A faulty passage is dropped whole; one with a caveat (too few
         // samples in the patch) is used and its flag carried to the estimate.
         let mut flagged = Quality(f.quality.0 & Quality::FEW_SAMPLES.0);
+        let mut brought = [false; Feature::COUNT];
         if f.quality.is_fault_free() {
             for feat in Feature::ALL {
                 if let Some(v) = f.get(feat) {
+                    brought[feat.index()] = true;
                     self.latest[feat.index()] = self.correction.apply(feat, v);
                 }
             }
@@ -361,6 +377,7 @@ impl WheelEstimator {
             fx: e[Quantity::Fx as usize],
             fy: sign * e[Quantity::Fy as usize],
             quality,
+            fresh: self.cascade.depends.map(|d| d.iter().zip(&brought).any(|(&d, &b)| d && b)),
         })
     }
 }
