@@ -118,6 +118,9 @@ pub fn record_of(index: usize, r: &RunResult) -> RunRecord {
 pub struct SweepReport {
     pub seed: u64,
     pub sensor_preset: String,
+    /// The estimator's blocks in evaluation order, as its manifest gives them.
+    #[serde(default)]
+    pub estimator: String,
     /// table1[speed][wheel][quantity]: passage-instant normalized error.
     pub table1: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
     /// The same, held estimate against the 1 kHz truth.
@@ -217,6 +220,7 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
     SweepReport {
         seed,
         sensor_preset: sensor_preset.to_string(),
+        estimator: String::new(),
         table1,
         table1_held,
         table3,
@@ -334,7 +338,10 @@ pub fn run_recorded(
             traces.push((run.summary.maneuver.clone(), run.summary.speed_kmh, t));
         }
     }
-    Ok(SweepOutcome { report: report(spec.seed, &preset, records), traces })
+    let mut report = report(spec.seed, &preset, records);
+    report.estimator =
+        loaded.first().and_then(|(_, s)| s.cascade_for(Wheel::L1)).map(|c| c.describe()).unwrap_or_default();
+    Ok(SweepOutcome { report, traces })
 }
 
 fn seed_t1(speed: &str, w: Wheel, q: Quantity) -> Option<f64> {
@@ -359,6 +366,9 @@ pub fn to_markdown(r: &SweepReport) -> String {
          sensor preset `{}`, seed {}. α in the ISO-W convention (tan α = Vcy/|Vcx|).\n",
         r.sensor_preset, r.seed
     );
+    if !r.estimator.is_empty() {
+        let _ = writeln!(s, "Estimator blocks: {}.\n", r.estimator);
+    }
     let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
     let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
     for (speed, wheels) in &r.table1 {
@@ -472,12 +482,16 @@ pub fn merge(parts: &[SweepReport]) -> Result<SweepReport> {
     let first = parts.first().ok_or_else(|| Error::usage("merge needs at least one part"))?;
     let mut runs = Vec::new();
     for p in parts {
-        if p.seed != first.seed || p.sensor_preset != first.sensor_preset {
-            return Err(Error::usage("the parts come from sweeps with different seeds or sensor presets"));
+        if p.seed != first.seed || p.sensor_preset != first.sensor_preset || p.estimator != first.estimator {
+            return Err(Error::usage(
+                "the parts come from sweeps with different seeds, sensor presets or estimators",
+            ));
         }
         runs.extend(p.runs.iter().cloned());
     }
     runs.sort_by_key(|r| r.index);
     runs.dedup_by_key(|r| r.index);
-    Ok(report(first.seed, &first.sensor_preset, runs))
+    let mut merged = report(first.seed, &first.sensor_preset, runs);
+    merged.estimator = first.estimator.clone();
+    Ok(merged)
 }

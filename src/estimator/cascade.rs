@@ -277,6 +277,15 @@ impl Cascade {
             .unwrap_or_else(|| UnitCorrection::identity(unit))
     }
 
+    /// The blocks in evaluation order, e.g. `Fz (os_y2, eps_y2f) → Fy (…)`.
+    pub fn describe(&self) -> String {
+        let block = |b: &Block| {
+            let inputs: Vec<String> = b.def.inputs.iter().map(|s| s.name()).collect();
+            format!("{} ({})", b.def.output.name(), inputs.join(", "))
+        };
+        self.blocks.iter().map(block).collect::<Vec<_>>().join(" → ")
+    }
+
     pub fn scratches(&self) -> Vec<Scratch> {
         self.blocks.iter().map(|b| b.engine.scratch()).collect()
     }
