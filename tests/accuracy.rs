@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [1.09, 0.8, 3.17, 0.934]),
-    ("50", [0.659, 0.368, 1.34, 0.629]),
-    ("80", [0.347, 0.19, 0.899, 0.362]),
+    ("30", [1.01, 0.806, 3.17, 0.861]),
+    ("50", [0.61, 0.364, 1.34, 0.584]),
+    ("80", [0.326, 0.188, 0.897, 0.323]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [1.05, 0.494, 21.2, 0.986]),
-    ("50", [0.644, 0.683, 18.5, 0.644]),
-    ("80", [0.368, 0.274, 9.81, 0.375]),
+    ("30", [0.988, 0.503, 21.2, 0.931]),
+    ("50", [0.592, 0.681, 18.5, 0.598]),
+    ("80", [0.352, 0.271, 9.81, 0.338]),
 ];
 
 /// Cells of a report above their regression limits.

@@ -52,11 +52,12 @@ fn check(kind: FaultKind, flag: Quality, preset: &str) {
         for v in p.values.iter().filter(|v| v.is_finite()) {
             assert!((lo..=hi).contains(v), "{kind:?}: value {v} outside the physical range");
         }
-        // The passage's windows in time: offset [−150°, −60°] (and its mirror
-        // [60°, 150°] when on), search [−30°, +30°].
-        let mut wins = vec![(p.t + deg(-150.0), p.t + deg(-60.0)), (p.t + deg(-30.0), p.t + deg(30.0))];
+        // The passage's windows in time: offset (and its mirror when on),
+        // search [−30°, +30°].
+        let [w0, w1] = cfg.extract.offset_window_deg;
+        let mut wins = vec![(p.t + deg(w0), p.t + deg(w1)), (p.t + deg(-30.0), p.t + deg(30.0))];
         if cfg.extract.offset_mirror {
-            wins.push((p.t + deg(60.0), p.t + deg(150.0)));
+            wins.push((p.t + deg(-w1), p.t + deg(-w0)));
         }
         let inside = log.iter().any(|e| {
             station_of(e.channel) == p.station

@@ -275,13 +275,18 @@ impl Default for FaultConfig {
 pub struct ExtractConfig {
     /// Encoder counts per revolution (0: ideal encoder). Default 1024.
     pub encoder_counts: u32,
-    /// Out-of-patch offset window [deg], before the patch. Default [-150, -60].
+    /// Out-of-patch offset window [deg], before the patch. Default [-100, -60]:
+    /// at least 60° from the patch centre (tire.md §6), and no wider, because
+    /// an offset stands for the middle of its window; centred 80° ahead it lags
+    /// the passage less than [-150, -60] did (in the F3 sweep the worst α and
+    /// Fy cells fell by 5–10 %).
     pub offset_window_deg: [f64; 2],
-    /// Also take the mirrored window after the patch ([60, 150] by default):
-    /// the offset then stands for the passage instant rather than 105° before
+    /// Also take the mirrored window after the patch ([60, 100] by default):
+    /// the offset then stands for the passage instant rather than 80° before
     /// it, and the passage closes at the window's end. Default false: in the
-    /// sweep it removed the offsets' lag but made Fz and Fx worse (the F3
-    /// car's worst cells at 80 km/h, Fz 0.17 → 0.22, Fx 0.78 → 0.89).
+    /// sweep (with the window at [-150, -60]) it removed the offsets' lag but
+    /// made Fz and Fx worse (worst cells at 80 km/h Fz 0.17 → 0.22, Fx 0.78 →
+    /// 0.89).
     pub offset_mirror: bool,
     /// At most this many samples (spread over the window) enter the offset
     /// median. Default 512.
@@ -315,7 +320,7 @@ impl Default for ExtractConfig {
     fn default() -> Self {
         Self {
             encoder_counts: 1024,
-            offset_window_deg: [-150.0, -60.0],
+            offset_window_deg: [-100.0, -60.0],
             offset_mirror: false,
             offset_samples: 512,
             search_deg: 30.0,

@@ -4,11 +4,11 @@
 //! Per station, the encoder gives the station angle θ from the patch centre
 //! (the mounting angle is a calibration constant; the anti-alias group delay is
 //! a known DAQ property and is compensated). Each passage keeps:
-//! - an offset window (default θ ∈ [−150°, −60°] before the patch; optionally
-//!   also its mirror [60°, 150°] after it), thinned to at most
+//! - an offset window (default θ ∈ [−100°, −60°] before the patch; optionally
+//!   also its mirror [60°, 100°] after it), thinned to at most
 //!   `offset_samples` samples → robust offset = median. Both sides centre the
 //!   offset on the passage in time; one side alone lags by its centre angle
-//!   (105°: 33 ms at 50 km/h);
+//!   (80°: 25 ms at 50 km/h);
 //! - a search window θ ∈ [−search, +search] (default ±30°), every sample
 //!   (thinned ×2, ×4, … only at crawling speed, to stay within
 //!   `buffer_capacity`) → zero-phase quadratic Savitzky–Golay smoothing,
