@@ -1,7 +1,8 @@
 //! `itire rig` and `itire calibrate`: run the virtual rig (or read its CSV),
-//! learn the seed's cascade by Wang–Mendel, check each car tire's gauges on
-//! the rig (span check), fit the Pacejka baseline, and write one `.fis` per
-//! block plus a manifest.
+//! learn the cascade (seed or `itire` blocks) by Wang–Mendel and a least-
+//! squares consequent fit, score it on held-out and off-grid rig conditions,
+//! check each car tire's gauges on the rig (span check), fit the Pacejka
+//! baseline, and write one `.fis` per block plus a manifest.
 //!
 //! Only calibration data reaches the estimator: the rig's conditions and
 //! features. Nothing from the runs that are later scored.

@@ -1,7 +1,9 @@
-//! The seed's four-block cascade (its Figure 9): α from (OSy2, εy2f, OSx);
-//! Fz from (εy2f, εy2r, εx, α̂); Fy from (εy1f, εy2r, OSy2, α̂); Fx from
-//! (εx, εy1f, εy1r, F̂z). Every input and output is min–max normalized to
-//! [−1, 1] (seed Eq. 6) with ranges taken from the calibration data only.
+//! The four-block fuzzy cascade: the seed's (its Figure 9: α from (OSy2,
+//! εy2f, OSx); Fz from (εy2f, εy2r, εx, α̂); Fy from (εy1f, εy2r, OSy2, α̂);
+//! Fx from (εx, εy1f, εy1r, F̂z)) or ours (`Architecture::Itire`). The
+//! manifest records the blocks, so a loaded cascade runs either. Every input
+//! and output is min–max normalized to [−1, 1] (seed Eq. 6) with ranges taken
+//! from the calibration data only.
 //!
 //! The engines work in the tire's own frame, as calibrated on the rig. A
 //! right-side tire is mounted mirrored, so its lateral quantities (α, Fy) come
