@@ -199,32 +199,26 @@ pub struct CascadeSettings {
 
 impl CascadeSettings {
     pub fn new(architecture: Architecture) -> Self {
-        let plan = |def: BlockDef, input_terms: Vec<usize>, peaks_above_offset, free_rolling_only| {
+        // α blocks (three inputs) get finer partitions than the four-input ones.
+        let plan = |def: BlockDef, peaks_above_offset, free_rolling_only| {
+            let input_terms = if def.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
             BlockPlan { def, input_terms, output_terms: 81, peaks_above_offset, free_rolling_only }
         };
-        let blocks = architecture.blocks();
+        let blocks = architecture.blocks().into_iter();
         let blocks = match architecture {
             // Blocks fed by peaks only (Fz, Fx) take them above their offsets;
             // the blocks that ignore Fx learn from free rolling.
             Architecture::Seed => blocks
-                .into_iter()
                 .map(|d| {
                     let peaks_only =
                         d.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
-                    let terms = if d.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
                     let free = d.output != Quantity::Fx;
-                    plan(d, terms, peaks_only, free)
+                    plan(d, peaks_only, free)
                 })
                 .collect(),
             // Every block's inputs are chosen to be insensitive to what it
             // does not estimate, so every block learns from all conditions.
-            Architecture::Itire => blocks
-                .into_iter()
-                .map(|d| {
-                    let terms = if d.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
-                    plan(d, terms, true, false)
-                })
-                .collect(),
+            Architecture::Itire => blocks.map(|d| plan(d, true, false)).collect(),
         };
         let smoothness = match architecture {
             Architecture::Seed => 0.0,
@@ -377,8 +371,20 @@ fn fit_consequents(
     Ok(d)
 }
 
-/// Whether a rig condition's lateral force is below `max` of the largest
-/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
+/// Per sample, the rules its inputs fire and their weights (rule, weight).
+fn rule_rows(cell_rule: &[usize], terms: &[usize], cols: &[Vec<f64>], n: usize) -> Vec<Vec<(usize, f64)>> {
+    (0..n)
+        .map(|k| {
+            let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
+            active_cells(&x, terms)
+                .into_iter()
+                .filter(|&(c, _)| cell_rule[c] != usize::MAX)
+                .map(|(c, w)| (cell_rule[c], w))
+                .collect()
+        })
+        .collect()
+}
+
 /// Ridge least squares over the rules some sample fires; the others keep
 /// their Wang–Mendel (nearest-cell) centres.
 fn solve_fired(
@@ -390,16 +396,14 @@ fn solve_fired(
     ridge: f64,
 ) -> Result<Vec<f64>> {
     use nalgebra::{DMatrix, DVector};
+    // Only the rules some sample fires enter the solve, numbered in order of appearance.
     let mut index = vec![usize::MAX; c0.len()];
     let mut fired: Vec<usize> = Vec::new();
-    let rows: Vec<Vec<(usize, f64)>> = (0..ys.len())
-        .map(|k| {
-            let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
-            active_cells(&x, terms)
-                .into_iter()
-                .filter(|&(c, _)| cell_rule[c] != usize::MAX)
-                .map(|(c, w)| {
-                    let r = cell_rule[c];
+    let rows: Vec<Vec<(usize, f64)>> = rule_rows(cell_rule, terms, cols, ys.len())
+        .into_iter()
+        .map(|row| {
+            row.into_iter()
+                .map(|(r, w)| {
                     if index[r] == usize::MAX {
                         index[r] = fired.len();
                         fired.push(r);
@@ -453,16 +457,7 @@ fn solve_smooth(
     ridge: f64,
 ) -> Vec<f64> {
     let n = c0.len();
-    let rows: Vec<Vec<(usize, f64)>> = (0..ys.len())
-        .map(|k| {
-            let x: Vec<f64> = cols.iter().map(|c| c[k]).collect();
-            active_cells(&x, terms)
-                .into_iter()
-                .filter(|&(c, _)| cell_rule[c] != usize::MAX)
-                .map(|(c, w)| (cell_rule[c], w))
-                .collect()
-        })
-        .collect();
+    let rows = rule_rows(cell_rule, terms, cols, ys.len());
     // (left, centre, right) rules of every interior cell, per axis.
     let mut triples: Vec<[usize; 3]> = Vec::new();
     for (cell, &r) in cell_rule.iter().enumerate() {
@@ -532,6 +527,8 @@ fn solve_smooth(
     x
 }
 
+/// Whether a rig condition's lateral force is below `max` of the largest
+/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
 fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
     let c = &row.condition;
     let peak = all
