@@ -340,3 +340,31 @@ fn spline_interpolates_smoothly() {
     assert_eq!(s.eval(-1.0), (0.0, 0.0, 0.0));
     assert_eq!(s.eval(100.0).1, 0.0);
 }
+
+/// The smooth paths' curvature has no steps: a step is a steering step for
+/// the driver's feed-forward, which rings the car's lateral mode on its tire
+/// relaxation (≈ 5.4 Hz; at 30 km/h it made 70 % of the front Fy variance in
+/// the DLC). The least-bending path alone had dκ/dx up to 1.7·max|κ| per
+/// metre on the DLC; the curvature-rate term spreads its steps over ~2 m, so
+/// no curvature builds up faster than over 1.7 m.
+#[test]
+fn smooth_paths_have_no_curvature_steps() {
+    for (name, kmh) in [("dlc.toml", 30.0), ("dlc.toml", 80.0), ("iso3888-2.toml", 50.0)] {
+        let c = course_of(&ManeuverSpec::load(&file(name)).unwrap(), kmh);
+        assert!(c.path_kind.starts_with("smooth"), "{}", c.path_kind);
+        let (x0, x1) = (c.gates[0].x_start - 10.0, c.gates.last().unwrap().x_end + 10.0);
+        let dx = 0.05;
+        let (mut worst, mut k_max) = (0.0f64, 0.0f64);
+        let mut prev = c.path.curvature(x0);
+        let mut x = x0 + dx;
+        while x <= x1 {
+            let k = c.path.curvature(x);
+            worst = worst.max(((k - prev) / dx).abs());
+            k_max = k_max.max(k.abs());
+            prev = k;
+            x += dx;
+        }
+        eprintln!("{name} at {kmh} km/h: max |κ| {k_max:.4} 1/m, max |dκ/dx| {worst:.4} 1/m²");
+        assert!(worst < 0.6 * k_max, "{name} at {kmh} km/h: dκ/dx reaches {worst} 1/m², max |κ| {k_max} 1/m");
+    }
+}

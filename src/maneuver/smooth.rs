@@ -72,20 +72,26 @@ impl Spline {
     }
 }
 
-/// Symmetric positive-definite matrix with half-bandwidth 2.
+/// Length [m] over which the path spreads a curvature step (see `smooth_path`).
+pub const CURVATURE_RATE_LENGTH: f64 = 2.0;
+
+/// Half-bandwidth of the path's normal matrix (third differences span 4 knots).
+const HALF_BAND: usize = 3;
+
+/// Symmetric positive-definite matrix with half-bandwidth [`HALF_BAND`].
 struct Band {
-    a: Vec<[f64; 3]>,
+    a: Vec<[f64; HALF_BAND + 1]>,
 }
 
 impl Band {
     fn new(n: usize) -> Self {
-        Band { a: vec![[0.0; 3]; n] }
+        Band { a: vec![[0.0; HALF_BAND + 1]; n] }
     }
-    /// Adds w·v vᵀ for a sparse v with indices within 2 of each other.
+    /// Adds w·v vᵀ for a sparse v with indices within `HALF_BAND` of each other.
     fn add(&mut self, v: &[(usize, f64)], w: f64) {
         for &(p, vp) in v {
             for &(q, vq) in v {
-                if q >= p && q - p <= 2 {
+                if q >= p && q - p <= HALF_BAND {
                     self.a[p][q - p] += w * vp * vq;
                 }
             }
@@ -95,11 +101,11 @@ impl Band {
     fn solve(&self, rhs: &[f64]) -> Option<Vec<f64>> {
         let n = self.a.len();
         // l[i][k]: L[i][i-k].
-        let mut l = vec![[0.0f64; 3]; n];
+        let mut l = vec![[0.0f64; HALF_BAND + 1]; n];
         for i in 0..n {
-            for j in i.saturating_sub(2)..=i {
+            for j in i.saturating_sub(HALF_BAND)..=i {
                 let mut s = self.a[j][i - j];
-                for k in i.saturating_sub(2)..j {
+                for k in i.saturating_sub(HALF_BAND)..j {
                     s -= l[i][i - k] * l[j][j - k];
                 }
                 if i == j {
@@ -115,7 +121,7 @@ impl Band {
         let mut z = vec![0.0; n];
         for i in 0..n {
             let mut s = rhs[i];
-            for k in i.saturating_sub(2)..i {
+            for k in i.saturating_sub(HALF_BAND)..i {
                 s -= l[i][i - k] * z[k];
             }
             z[i] = s / l[i][0];
@@ -123,7 +129,7 @@ impl Band {
         let mut y = vec![0.0; n];
         for i in (0..n).rev() {
             let mut s = z[i];
-            for k in i + 1..(i + 3).min(n) {
+            for k in i + 1..(i + HALF_BAND + 1).min(n) {
                 s -= l[k][k - i] * y[k];
             }
             y[i] = s / l[i][0];
@@ -169,9 +175,18 @@ pub fn smooth_path(
 
     let mut base = Band::new(n);
     let mut base_rhs = vec![0.0; n];
-    // Bending energy (scaled by h⁴ so the penalties below stay well conditioned).
+    // Bending energy Σ (Δ²y)² plus ℓ²·Σ (Δ³y)² (scaled by h⁴ so the
+    // penalties below stay well conditioned). Bending alone is not enough:
+    // the reach rows constrain slopes, a slope constraint's multiplier acts
+    // on a beam as a point couple, and a point couple makes the curvature
+    // jump (a steering step for the driver's feed-forward). The curvature-rate
+    // term spreads each such jump over about ℓ = CURVATURE_RATE_LENGTH.
+    let w_rate = (CURVATURE_RATE_LENGTH / h).powi(2);
     for i in 1..n - 1 {
         base.add(&[(i - 1, 1.0), (i, -2.0), (i + 1, 1.0)], 1.0);
+    }
+    for i in 1..n - 2 {
+        base.add(&[(i - 1, -1.0), (i, 3.0), (i + 1, -3.0), (i + 2, 1.0)], w_rate);
     }
     let eps = 1e-7;
     for (i, t) in target.iter().enumerate() {
