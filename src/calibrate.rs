@@ -177,6 +177,9 @@ pub struct BlockPlan {
     /// Learn from the free-rolling (κ = 0) conditions only, as the seed's
     /// rig, which had no traction or braking.
     pub free_rolling_only: bool,
+    /// Learn only from the conditions below the force peak (see
+    /// [`CascadeSettings::max_utilisation`]).
+    pub below_peak_only: bool,
 }
 
 /// The blocks to learn and the learning options.
@@ -189,8 +192,9 @@ pub struct CascadeSettings {
     /// operators, one narrow consequent per rule); false = plain Wang–Mendel
     /// (min/max, consequents on the uniform output partition).
     pub fit_consequents: bool,
-    /// The α block learns only from conditions whose |Fy| is at most this
-    /// share of the largest |Fy| at the same load and speed.
+    /// "Below the force peak": |Fy| at most this share of the largest |Fy| at
+    /// the same load, speed and κ (the seed-structure α block learns only
+    /// there; every report also scores these conditions apart).
     pub max_utilisation: f64,
     /// Weight of the second-difference penalty of the consequent fit; 0: fit
     /// only the rules the data fire (the others keep Wang–Mendel's).
@@ -200,9 +204,16 @@ pub struct CascadeSettings {
 impl CascadeSettings {
     pub fn new(architecture: Architecture) -> Self {
         // α blocks (three inputs) get finer partitions than the four-input ones.
-        let plan = |def: BlockDef, peaks_above_offset, free_rolling_only| {
+        let plan = |def: BlockDef, peaks_above_offset, free_rolling_only, below_peak_only| {
             let input_terms = if def.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
-            BlockPlan { def, input_terms, output_terms: 81, peaks_above_offset, free_rolling_only }
+            BlockPlan {
+                def,
+                input_terms,
+                output_terms: 81,
+                peaks_above_offset,
+                free_rolling_only,
+                below_peak_only,
+            }
         };
         let blocks = architecture.blocks().into_iter();
         let blocks = match architecture {
@@ -213,12 +224,15 @@ impl CascadeSettings {
                     let peaks_only =
                         d.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
                     let free = d.output != Quantity::Fx;
-                    plan(d, peaks_only, free)
+                    let below_peak = d.output == Quantity::Alpha;
+                    plan(d, peaks_only, free, below_peak)
                 })
                 .collect(),
             // Every block's inputs are chosen to be insensitive to what it
             // does not estimate, so every block learns from all conditions.
-            Architecture::Itire => blocks.map(|d| plan(d, true, false)).collect(),
+            // α too: the rig stops at ±5°, short of the peak (≈ 8°), where Fy
+            // still grows by 6–8 % from 3.5° to 5°, enough to read α from.
+            Architecture::Itire => blocks.map(|d| plan(d, true, false, false)).collect(),
         };
         let smoothness = match architecture {
             Architecture::Seed => 0.0,
@@ -248,7 +262,11 @@ fn seed_rules(q: Quantity) -> usize {
 /// narrow, so neighbouring consequents practically never overlap.
 const CONSEQUENT_HALF_WIDTH: f64 = 1e-3;
 /// Normalized output range of a fitted block: ±1 is the calibration range.
-const OUTPUT_SPAN: f64 = 1.25;
+/// Wide, because a consequent sits at a cell corner: where the data end
+/// inside a cell (α = ±5° at low load), the corner beyond them must overshoot
+/// ±1 for the interpolation to reach the data; a clamp at ±1.2 cost the α
+/// block 0.114 → 0.047 and the Fx block 0.064 → 0.026 in held-out E.
+const OUTPUT_SPAN: f64 = 2.0;
 /// Ridge weight pulling the fitted consequents toward Wang–Mendel's.
 const RIDGE: f64 = 1e-3;
 /// Second-difference weight of the smooth consequent fit (`itire` blocks).
@@ -572,9 +590,8 @@ pub fn learn_cascade(
         } else {
             train.clone()
         };
-        if def.output == Quantity::Alpha {
-            // Beyond the force peak α is not observable from strain (the
-            // forces, and so the strains, no longer change with it).
+        if plan.below_peak_only {
+            // Near the force peak α barely moves the forces, and so the strains.
             rows_b.retain(|r| unsaturated(r, &usable, settings.max_utilisation));
         }
         // Upstream estimates on these rows, from the blocks learned so far.
@@ -601,9 +618,15 @@ pub fn learn_cascade(
                 Source::Feature(f) => {
                     rows_b.iter().map(|r| prepare(&r.features, relative)[f.index()]).collect()
                 }
-                Source::Estimate(q) => match &upstream {
-                    Some(u) => u.iter().map(|e| e[q as usize]).collect(),
-                    None => rows_b.iter().map(|r| truth_of(r, q)).collect(),
+                other => match &upstream {
+                    Some(u) => u.iter().map(|e| other.from_estimates(e).unwrap_or(f64::NAN)).collect(),
+                    None => rows_b
+                        .iter()
+                        .map(|r| {
+                            let truth = Quantity::ALL.map(|q| truth_of(r, q));
+                            other.from_estimates(&truth).unwrap_or(f64::NAN)
+                        })
+                        .collect(),
                 },
             })
             .collect();

@@ -42,18 +42,23 @@ fn recalibrating_gives_the_committed_files_bit_for_bit() {
     }
 }
 
-fn front_rig_rows() -> Vec<itire::rig::RigRow> {
+fn rig_rows(front: bool) -> Vec<itire::rig::RigRow> {
     let vehicle = default_vehicle_path();
     let model = VehicleModel::load(&vehicle).unwrap();
     let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
-    rig::run_doe(&model.front_tire, &sensor, &Doe::vehicle(1.2), &RigSettings::default(), None)
+    let tire = if front { &model.front_tire } else { &model.rear_tire };
+    rig::run_doe(tire, &sensor, &Doe::vehicle(1.2), &RigSettings::default(), None)
 }
 
-/// Held-out rig errors (normalized) of a cascade learned from the front
-/// tire's rig data: over all held-out conditions, and over the free-rolling,
-/// unsaturated ones (where α is observable at all). Order α, Fz, Fx, Fy.
-fn held_out_errors(architecture: Architecture) -> ([f64; 4], [f64; 4]) {
-    let rows = front_rig_rows();
+fn front_rig_rows() -> Vec<itire::rig::RigRow> {
+    rig_rows(true)
+}
+
+/// Held-out rig errors (normalized) of a cascade learned from one tire's rig
+/// data: over all held-out conditions, and over the free-rolling ones below
+/// the force peak. Order α, Fz, Fx, Fy.
+fn held_out_errors_of(architecture: Architecture, front: bool) -> ([f64; 4], [f64; 4]) {
+    let rows = rig_rows(front);
     let settings = CascadeSettings::new(architecture);
     let learned = learn_cascade(&rows, &settings, 1, serde_json::Value::Null, "modern").unwrap();
     eprintln!("{architecture:?}\n{}", learned.report);
@@ -63,9 +68,12 @@ fn held_out_errors(architecture: Architecture) -> ([f64; 4], [f64; 4]) {
     )
 }
 
+fn held_out_errors(architecture: Architecture) -> ([f64; 4], [f64; 4]) {
+    held_out_errors_of(architecture, true)
+}
+
 /// The seed's targets for held-out rig conditions: α < 0.05, Fz < 0.05,
-/// Fy < 0.10, Fx < 0.20. The car's cascade meets them for Fz, Fx and Fy, and
-/// for α where α is observable (free rolling, below the force peak).
+/// Fy < 0.10, Fx < 0.20. The car's cascade meets all four on the front tire.
 #[test]
 fn the_cars_cascade_meets_the_seed_targets_on_held_out_rig_conditions() {
     let (e, free) = held_out_errors(Architecture::Itire);
@@ -76,10 +84,8 @@ fn the_cars_cascade_meets_the_seed_targets_on_held_out_rig_conditions() {
     assert!(e[1] < 0.05, "Fz {}", e[1]);
     assert!(e[2] < 0.20, "Fx {}", e[2]);
     assert!(e[3] < 0.10, "Fy {}", e[3]);
+    assert!(e[0] < 0.05, "α {}", e[0]);
     assert!(free[0] < 0.05, "α, free rolling and unsaturated: {}", free[0]);
-    // Over all conditions α stays large: past the force peak the strains no
-    // longer change with it. Guard against regressions only.
-    assert!(e[0] < 0.40, "α {}", e[0]);
 }
 
 /// Between the learning levels (the DOE's mid-points, their own noise) the
@@ -103,8 +109,10 @@ fn the_cars_cascade_holds_between_the_learning_levels() {
         e[0], e[1], e[2], e[3]
     );
     assert!(e[1] < 0.05 && e[2] < 0.20 && e[3] < 0.10, "{e:?}");
-    // α below the force peak is at the seed's target (0.05) within 20 %.
-    assert!(a < 0.06, "α below the peak {a}");
+    // α below the force peak meets the seed's target (0.05); over all
+    // conditions (α = ±4.25° at mid-loads included) it is within 20 % of it.
+    assert!(a < 0.05, "α below the peak {a}");
+    assert!(e[0] < 0.06, "α {}", e[0]);
 }
 
 /// The seed's own block structure, learned the same way: guards only.
@@ -118,10 +126,25 @@ fn the_seed_cascade_is_scored_on_held_out_rig_conditions() {
     assert!(e[0] < 0.35, "α {}", e[0]);
 }
 
+/// The rear tire (stiffer, more load-sensitive) meets Fz, Fx and Fy; its α
+/// over all held-out conditions misses 0.05 (0.058 measured: at 300–600 N and
+/// |α| ≥ 2.5° the lateral coefficient still bends steeply with load).
 #[test]
-#[ignore = "past the force peak α is not observable from strain: over all held-out conditions α misses 0.05"]
-fn the_cascade_meets_the_alpha_target_over_all_held_out_rig_conditions() {
-    let (e, _) = held_out_errors(Architecture::Itire);
+fn the_rear_tires_cascade_on_held_out_rig_conditions() {
+    let (e, free) = held_out_errors_of(Architecture::Itire, false);
+    eprintln!(
+        "rear held-out E: α {:.4} (free rolling, below the peak {:.4}) Fz {:.4} Fx {:.4} Fy {:.4}",
+        e[0], free[0], e[1], e[2], e[3]
+    );
+    assert!(e[1] < 0.05 && e[2] < 0.20 && e[3] < 0.10, "{e:?}");
+    assert!(free[0] < 0.05, "α below the peak {}", free[0]);
+    assert!(e[0] < 0.07, "α {}", e[0]);
+}
+
+#[test]
+#[ignore = "the rear tire's α over all held-out conditions is 0.058, above the seed's 0.05"]
+fn the_rear_tires_alpha_meets_the_seed_target_over_all_held_out_rig_conditions() {
+    let (e, _) = held_out_errors_of(Architecture::Itire, false);
     assert!(e[0] < 0.05, "{e:?}");
 }
 

@@ -24,6 +24,10 @@ pub const MANIFEST: &str = "manifest.json";
 pub enum Source {
     Feature(Feature),
     Estimate(Quantity),
+    /// F̂y / F̂z, the lateral force coefficient: α as a function of it and F̂z
+    /// bends far less with load than as a function of F̂y and F̂z, where the
+    /// steep region near each load's peak lies across the grid.
+    LateralCoefficient,
 }
 
 impl Source {
@@ -31,9 +35,26 @@ impl Source {
         match self {
             Source::Feature(f) => f.name().to_string(),
             Source::Estimate(q) => format!("{}_hat", q.name()),
+            Source::LateralCoefficient => "fy_over_fz_hat".to_string(),
+        }
+    }
+
+    /// The value of an estimate-fed source from upstream estimates (indexed
+    /// by `Quantity as usize`); None for a feature.
+    pub fn from_estimates(self, est: &[f64; 4]) -> Option<f64> {
+        match self {
+            Source::Feature(_) => None,
+            Source::Estimate(q) => Some(est[q as usize]),
+            Source::LateralCoefficient => {
+                Some(est[Quantity::Fy as usize] / est[Quantity::Fz as usize].max(MIN_LOAD_FOR_COEFFICIENT))
+            }
         }
     }
 }
+
+/// Below this F̂z [N] the lateral coefficient divides by it instead (an
+/// airborne wheel's estimate must stay finite).
+const MIN_LOAD_FOR_COEFFICIENT: f64 = 50.0;
 
 /// One block: which inputs estimate which output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -54,7 +75,7 @@ pub enum Architecture {
     /// peaks above their offsets (load-transfer and drift free); Fy from the
     /// three offsets, which traction barely moves (the seed's Fy block takes
     /// εy1f and εy2r, whose difference Fx shifts as much as Fy); α from F̂y
-    /// and F̂z through the tire's characteristic; Fx from the front/rear
+    /// through the tire's characteristic (from F̂y/F̂z and F̂z); Fx from the front/rear
     /// asymmetry of both axial gauges.
     Itire,
 }
@@ -77,7 +98,10 @@ impl Architecture {
             Architecture::Itire => vec![
                 BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
                 BlockDef { output: Quantity::Fy, inputs: vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)] },
-                BlockDef { output: Quantity::Alpha, inputs: vec![E(Quantity::Fy), E(Quantity::Fz), F(OSx)] },
+                BlockDef {
+                    output: Quantity::Alpha,
+                    inputs: vec![Source::LateralCoefficient, E(Quantity::Fz), F(OSx)],
+                },
                 BlockDef { output: Quantity::Fx, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
             ],
         }
@@ -236,6 +260,9 @@ impl Cascade {
                 match *src {
                     Source::Feature(f) => d[f.index()] = true,
                     Source::Estimate(q) => (0..Feature::COUNT).for_each(|i| d[i] |= depends[q as usize][i]),
+                    Source::LateralCoefficient => (0..Feature::COUNT).for_each(|i| {
+                        d[i] |= depends[Quantity::Fy as usize][i] | depends[Quantity::Fz as usize][i]
+                    }),
                 }
             }
             depends[b.def.output as usize] = d;
@@ -304,7 +331,7 @@ impl Cascade {
                 let raw = match *src {
                     Source::Feature(f) if b.peaks_above_offset => relative[f.index()],
                     Source::Feature(f) => features[f.index()],
-                    Source::Estimate(q) => est[q as usize],
+                    other => other.from_estimates(&est).unwrap_or(f64::NAN),
                 };
                 let r = b.input_ranges[i];
                 let mut v = r.normalize(raw);
