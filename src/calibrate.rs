@@ -203,18 +203,17 @@ pub struct CascadeSettings {
 
 impl CascadeSettings {
     pub fn new(architecture: Architecture) -> Self {
-        // α blocks (three inputs) get finer partitions than the four-input ones.
-        let plan = |def: BlockDef, peaks_above_offset, free_rolling_only, below_peak_only| {
-            let input_terms = if def.output == Quantity::Alpha { vec![15; 3] } else { vec![9; 4] };
-            BlockPlan {
+        // Three-input blocks get finer partitions than the four-input ones.
+        let uniform = |def: &BlockDef| if def.inputs.len() == 3 { vec![15; 3] } else { vec![9; 4] };
+        let plan =
+            |def: BlockDef, input_terms, peaks_above_offset, free_rolling_only, below_peak_only| BlockPlan {
                 def,
                 input_terms,
                 output_terms: 81,
                 peaks_above_offset,
                 free_rolling_only,
                 below_peak_only,
-            }
-        };
+            };
         let blocks = architecture.blocks().into_iter();
         let blocks = match architecture {
             // Blocks fed by peaks only (Fz, Fx) take them above their offsets;
@@ -225,14 +224,22 @@ impl CascadeSettings {
                         d.inputs.iter().all(|s| !matches!(s, Source::Feature(f) if offset_of(*f).is_none()));
                     let free = d.output != Quantity::Fx;
                     let below_peak = d.output == Quantity::Alpha;
-                    plan(d, peaks_only, free, below_peak)
+                    let terms = uniform(&d);
+                    plan(d, terms, peaks_only, free, below_peak)
                 })
                 .collect(),
             // Every block's inputs are chosen to be insensitive to what it
             // does not estimate, so every block learns from all conditions.
             // α too: the rig stops at ±5°, short of the peak (≈ 8°), where Fy
             // still grows by 6–8 % from 3.5° to 5°, enough to read α from.
-            Architecture::Itire => blocks.map(|d| plan(d, true, false, false)).collect(),
+            // The α block's grid is finest along F̂y/F̂z, where α bends most
+            // (near each load's peak); OSx only corrects it (3 terms).
+            Architecture::Itire => blocks
+                .map(|d| {
+                    let terms = if d.output == Quantity::Alpha { vec![35, 25, 3] } else { uniform(&d) };
+                    plan(d, terms, true, false, false)
+                })
+                .collect(),
         };
         let smoothness = match architecture {
             Architecture::Seed => 0.0,

@@ -127,8 +127,8 @@ fn the_seed_cascade_is_scored_on_held_out_rig_conditions() {
 }
 
 /// The rear tire (stiffer, more load-sensitive) meets Fz, Fx and Fy; its α
-/// over all held-out conditions misses 0.05 (0.058 measured: at 300–600 N and
-/// |α| ≥ 2.5° the lateral coefficient still bends steeply with load).
+/// over all held-out conditions misses 0.05 (0.057 measured: at 300–600 N and
+/// |α| ≥ 3° α still bends steeply with load at a given F̂y/F̂z).
 #[test]
 fn the_rear_tires_cascade_on_held_out_rig_conditions() {
     let (e, free) = held_out_errors_of(Architecture::Itire, false);
@@ -142,7 +142,7 @@ fn the_rear_tires_cascade_on_held_out_rig_conditions() {
 }
 
 #[test]
-#[ignore = "the rear tire's α over all held-out conditions is 0.058, above the seed's 0.05"]
+#[ignore = "the rear tire's α over all held-out conditions is 0.057, above the seed's 0.05"]
 fn the_rear_tires_alpha_meets_the_seed_target_over_all_held_out_rig_conditions() {
     let (e, _) = held_out_errors_of(Architecture::Itire, false);
     assert!(e[0] < 0.05, "{e:?}");
