@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.816, 0.792, 1.75, 0.792]),
-    ("50", [0.396, 0.363, 1.10, 0.410]),
-    ("80", [0.233, 0.186, 0.865, 0.251]),
+    ("30", [0.736, 0.811, 1.35, 0.699]),
+    ("50", [0.386, 0.364, 1.08, 0.399]),
+    ("80", [0.232, 0.186, 0.863, 0.246]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.891, 0.514, 22.6, 0.882]),
-    ("50", [0.415, 0.704, 22.5, 0.438]),
-    ("80", [0.406, 0.270, 11.6, 0.267]),
+    ("30", [0.788, 0.509, 26.1, 0.764]),
+    ("50", [0.405, 0.704, 22.9, 0.428]),
+    ("80", [0.405, 0.255, 11.3, 0.262]),
 ];
 
 /// Cells of a report above their regression limits.

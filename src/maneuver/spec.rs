@@ -204,7 +204,11 @@ pub struct DriverFile {
     pub kp: f64,
     #[serde(default)]
     pub ki: f64,
-    #[serde(default = "d_kd")]
+    /// Derivative gain [s]. Default 0: on the lateral error of the preview
+    /// point it acts on the yaw rate, and at 0.05 s it fed the car's 5.4 Hz
+    /// lateral mode (1.6 % of the front Fy variance above 4 Hz in the 30 km/h
+    /// DLC, 0.1 % without it; no cone is hit either way).
+    #[serde(default)]
     pub kd: f64,
     #[serde(default = "d_true")]
     pub feedforward: bool,
@@ -225,7 +229,7 @@ impl Default for DriverFile {
             min_preview_m: d_min_preview(),
             kp: d_kp(),
             ki: 0.0,
-            kd: d_kd(),
+            kd: 0.0,
             feedforward: true,
             ff_preview_s: d_ff_preview(),
             understeer_gradient_deg_per_g: d_usg(),
@@ -332,9 +336,6 @@ fn d_min_preview() -> f64 {
 }
 fn d_kp() -> f64 {
     1.5
-}
-fn d_kd() -> f64 {
-    0.05
 }
 fn d_true() -> bool {
     true
