@@ -112,14 +112,18 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             }
             std::hint::black_box(acc)
         });
-        println!("full cascade (4 blocks, exact centroid): {:.2} µs per estimate", t / n as f64 * 1e6);
+        println!(
+            "full cascade ({} blocks, exact centroid): {:.2} µs per estimate",
+            cascade.manifest.blocks.len(),
+            t / n as f64 * 1e6
+        );
         for (b, bm) in cascade.manifest.blocks.iter().enumerate() {
             let engine = crate::estimator::fuzzy::load(&dir.join(&bm.file))?;
             let rows = crate::estimator::fuzzy::random_rows(&engine, 5000, 7 + b as u64);
             let ns = crate::estimator::fuzzy::bench_block(&engine, &rows, a.repeat);
             println!(
                 "  block {} ({} rules): {:.0} ns per inference",
-                bm.def.output.name(),
+                bm.file.trim_end_matches(".fis"),
                 engine.def().rules.len(),
                 ns
             );

@@ -11,7 +11,7 @@ use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
     Architecture, BlockDef, BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, UnitCorrection,
-    offset_of, prepare,
+    block_stem, offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -234,7 +234,7 @@ impl CascadeSettings {
             // still grows by 6–8 % from 3.5° to 5°, enough to read α from.
             // The α block's grid is finest along F̂y/F̂z, where α bends most
             // (near each load's peak); OSx only corrects it (3 terms).
-            Architecture::Itire => blocks
+            Architecture::Itire | Architecture::ItireOffsets => blocks
                 .map(|d| {
                     let terms = if d.output == Quantity::Alpha { vec![35, 25, 3] } else { uniform(&d) };
                     plan(d, terms, true, false, false)
@@ -243,7 +243,7 @@ impl CascadeSettings {
         };
         let smoothness = match architecture {
             Architecture::Seed => 0.0,
-            Architecture::Itire => SMOOTHNESS,
+            Architecture::Itire | Architecture::ItireOffsets => SMOOTHNESS,
         };
         Self { blocks, hold_out_every: 7, fit_consequents: true, max_utilisation: 0.9, smoothness }
     }
@@ -588,8 +588,10 @@ pub fn learn_cascade(
     }
     let mut blocks: Vec<BlockManifest> = Vec::new();
     let mut defs: Vec<EngineDef> = Vec::new();
-    for plan in &settings.blocks {
+    let all_defs: Vec<BlockDef> = settings.blocks.iter().map(|p| p.def.clone()).collect();
+    for (index, plan) in settings.blocks.iter().enumerate() {
         let def = &plan.def;
+        let stem = block_stem(&all_defs, index);
         let names: Vec<String> = def.inputs.iter().map(|s| s.name()).collect();
         let relative = plan.peaks_above_offset;
         let mut rows_b: Vec<&RigRow> = if plan.free_rolling_only {
@@ -667,10 +669,10 @@ pub fn learn_cascade(
                 settings.smoothness,
             )?;
         }
-        engine_def.name = format!("{}_block", def.output.name());
+        engine_def.name = format!("{stem}_block");
         blocks.push(BlockManifest {
             def: def.clone(),
-            file: format!("{}.fis", def.output.name()),
+            file: format!("{stem}.fis"),
             input_ranges,
             output_range,
             input_terms: ls.input_terms.clone(),
@@ -691,47 +693,54 @@ pub fn learn_cascade(
         unit_corrections: Vec::new(),
         baseline: None,
     };
-    // Held-out check of the whole cascade (upstream estimates, not truth).
-    let cascade = Cascade::from_parts(manifest.clone(), defs.clone())?;
-    let mut scratch = cascade.scratches();
-    let mut acc = [ErrorAccumulator::default(); 4];
-    let mut acc_free = [ErrorAccumulator::default(); 4];
-    let mut acc_train = [ErrorAccumulator::default(); 4];
-    for r in &train {
-        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
-        for q in Quantity::ALL {
-            acc_train[q as usize].push(truth_of(r, q), e[q as usize]);
-        }
-    }
-    for r in &test {
-        let (e, _) = cascade.evaluate(&r.features, &mut scratch);
-        for q in Quantity::ALL {
-            acc[q as usize].push(truth_of(r, q), e[q as usize]);
-            if r.condition.kappa == 0.0 && unsaturated(r, &usable, settings.max_utilisation) {
-                acc_free[q as usize].push(truth_of(r, q), e[q as usize]);
+    // Held-out check (upstream estimates, not truth): each block's row scores
+    // the cascade up to it, the whole cascade gives the final figures.
+    let score = |n: usize| -> Result<[[ErrorAccumulator; 4]; 3]> {
+        let partial = Manifest { blocks: manifest.blocks[..n].to_vec(), ..manifest.clone() };
+        let cascade = Cascade::from_parts(partial, defs[..n].to_vec())?;
+        let mut scratch = cascade.scratches();
+        let [mut learning, mut held, mut held_free] = [[ErrorAccumulator::default(); 4]; 3];
+        for (rows, is_test) in [(&train, false), (&test, true)] {
+            for r in rows.iter() {
+                let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+                let free = r.condition.kappa == 0.0 && unsaturated(r, &usable, settings.max_utilisation);
+                for q in Quantity::ALL {
+                    let (t, v) = (truth_of(r, q), e[q as usize]);
+                    if !is_test {
+                        learning[q as usize].push(t, v);
+                    } else {
+                        held[q as usize].push(t, v);
+                        if free {
+                            held_free[q as usize].push(t, v);
+                        }
+                    }
+                }
             }
         }
-    }
+        Ok([learning, held, held_free])
+    };
     let mut report = String::from(
         "| block | inputs | terms | rules learned (+filled) | seed's rules | E learning | E held out | E held out, κ = 0, unsaturated |\n|---|---|---|---:|---:|---:|---:|---:|\n",
     );
-    for bm in &manifest.blocks {
+    for (i, bm) in manifest.blocks.iter().enumerate() {
         let q = bm.def.output as usize;
+        let [learning, held, held_free] = score(i + 1)?;
         let _ = writeln!(
             report,
             "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} | {:.4} | {:.4} |",
-            bm.def.output.name(),
+            bm.file.trim_end_matches(".fis"),
             bm.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
             bm.input_terms,
             bm.output_terms,
             bm.rules_learned,
             bm.rules_filled,
             bm.seed_rules,
-            acc_train[q].normalized_error(),
-            acc[q].normalized_error(),
-            acc_free[q].normalized_error()
+            learning[q].normalized_error(),
+            held[q].normalized_error(),
+            held_free[q].normalized_error()
         );
     }
+    let [_, acc, acc_free] = score(manifest.blocks.len())?;
     let _ = writeln!(report, "\n{} rig conditions for learning, {} held out.", train.len(), test.len());
     Ok(Learned { manifest, defs, report, held_out: acc, held_out_free_rolling: acc_free })
 }
@@ -843,8 +852,10 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
             None => serde_json::to_value(&doe).unwrap_or_default(),
         };
-        let architecture =
-            a.cascade.or_else(|| model.config.estimator.as_ref().map(|e| e.cascade)).unwrap_or_default();
+        let architecture = a
+            .cascade
+            .or_else(|| model.config.estimator.as_ref().map(|e| e.cascade_for(&sensor.preset)))
+            .unwrap_or_default();
         let settings = CascadeSettings::new(architecture);
         let mut learned = learn_cascade(&rows, &settings, a.seed, doe_json, &sensor.preset)?;
         // Conditions between the learning levels, with their own noise.

@@ -1,6 +1,7 @@
 //! The four-block fuzzy cascade: the seed's (its Figure 9: α from (OSy2,
 //! εy2f, OSx); Fz from (εy2f, εy2r, εx, α̂); Fy from (εy1f, εy2r, OSy2, α̂);
-//! Fx from (εx, εy1f, εy1r, F̂z)) or ours (`Architecture::Itire`). The
+//! Fx from (εx, εy1f, εy1r, F̂z)) or ours (`Architecture::Itire`, and its
+//! variant for slow DAQs, `Architecture::ItireOffsets`). The
 //! manifest records the blocks, so a loaded cascade runs either. Every input
 //! and output is min–max normalized to [−1, 1] (seed Eq. 6) with ranges taken
 //! from the calibration data only.
@@ -72,12 +73,20 @@ pub enum Architecture {
     #[default]
     Seed,
     /// Inputs chosen for what each quantity moves in the strain: Fz from the
-    /// peaks above their offsets (load-transfer and drift free); Fy from the
-    /// three offsets, which traction barely moves (the seed's Fy block takes
-    /// εy1f and εy2r, whose difference Fx shifts as much as Fy); α from F̂y
-    /// through the tire's characteristic (from F̂y/F̂z and F̂z); Fx from the front/rear
-    /// asymmetry of both axial gauges.
+    /// peaks above their offsets (load-transfer and drift free); a first Fy
+    /// from the three offsets, which traction barely moves (the seed's Fy
+    /// block takes εy1f and εy2r, whose difference Fx shifts as much as Fy);
+    /// α from it through the tire's characteristic (from F̂y/F̂z and F̂z); Fx
+    /// from the front/rear asymmetry of both axial gauges; the reported Fy
+    /// from the inner/outer asymmetry of the same four peaks.
     Itire,
+    /// `itire` without its last block: Fy from the three offsets. For sample
+    /// rates that do not resolve the peaks' inner/outer asymmetry (at 1 kHz
+    /// the peaks' Fy block scores 0.16 on held-out rig conditions, the
+    /// offsets' 0.007).
+    #[serde(rename = "itire-offsets")]
+    #[value(name = "itire-offsets")]
+    ItireOffsets,
 }
 
 impl Architecture {
@@ -95,6 +104,15 @@ impl Architecture {
                 },
                 BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
             ],
+            // Fy is estimated twice: from the offsets (precise on the rig, so
+            // α reads it), then, for the output, from the four axial peaks
+            // above their offsets (free of the gauges' drift, and read in the
+            // patch, without the offsets' lag).
+            Architecture::ItireOffsets => {
+                let mut b = Architecture::Itire.blocks();
+                b.pop();
+                b
+            }
             Architecture::Itire => vec![
                 BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
                 BlockDef { output: Quantity::Fy, inputs: vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)] },
@@ -103,8 +121,22 @@ impl Architecture {
                     inputs: vec![Source::LateralCoefficient, E(Quantity::Fz), F(OSx)],
                 },
                 BlockDef { output: Quantity::Fx, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
+                BlockDef { output: Quantity::Fy, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
             ],
         }
+    }
+}
+
+/// File stem of block `i` of `blocks`: the output's name (`fy`) for the last
+/// block of that output, whose value the cascade reports; `fy_stage1`, … for
+/// earlier ones, whose value only the blocks between them read.
+pub fn block_stem(blocks: &[BlockDef], i: usize) -> String {
+    let q = blocks[i].output;
+    if blocks[i + 1..].iter().any(|b| b.output == q) {
+        let stage = blocks[..=i].iter().filter(|b| b.output == q).count();
+        format!("{}_stage{stage}", q.name())
+    } else {
+        q.name().to_string()
     }
 }
 
@@ -293,6 +325,15 @@ impl Cascade {
         }
         let json = serde_json::to_string_pretty(manifest).map_err(|e| Error::Other(e.to_string()))?;
         write_atomic(&dir.join(MANIFEST), json.as_bytes())?;
+        // A block of an earlier structure (e.g. `fy_stage1.fis` after a
+        // switch to `itire-offsets`) would only mislead whoever reads the folder.
+        for entry in std::fs::read_dir(dir)?.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.ends_with(".fis") && !manifest.blocks.iter().any(|b| b.file == name) {
+                std::fs::remove_file(entry.path())?;
+                eprintln!("removed {} (not a block of the new manifest)", entry.path().display());
+            }
+        }
         Ok(())
     }
 

@@ -137,9 +137,21 @@ pub struct RoadConfig {
 pub struct EstimatorRef {
     /// Folder with the calibrated `.fis` blocks and their manifest.
     pub dir: String,
-    /// Block structure `itire calibrate` learns into it: `seed` (default) or `itire`.
+    /// Block structure `itire calibrate` learns into it: `seed` (default),
+    /// `itire` or `itire-offsets`.
     #[serde(default)]
     pub cascade: crate::estimator::cascade::Architecture,
+    /// Per sensor preset, another block structure (e.g. `seed-daq =
+    /// "itire-offsets"`).
+    #[serde(default)]
+    pub cascade_by_preset: std::collections::BTreeMap<String, crate::estimator::cascade::Architecture>,
+}
+
+impl EstimatorRef {
+    /// The block structure to learn for the sensor preset `preset`.
+    pub fn cascade_for(&self, preset: &str) -> crate::estimator::cascade::Architecture {
+        self.cascade_by_preset.get(preset).copied().unwrap_or(self.cascade)
+    }
 }
 
 impl VehicleConfig {
