@@ -78,12 +78,14 @@ pub enum Architecture {
     /// block takes εy1f and εy2r, whose difference Fx shifts as much as Fy);
     /// α from it through the tire's characteristic (from F̂y/F̂z and F̂z); Fx
     /// from the front/rear asymmetry of both axial gauges; the reported Fy
-    /// from the inner/outer asymmetry of the same four peaks.
+    /// from the inner/outer asymmetry of the same four peaks, the reported Fz
+    /// again from the ch2/ch3 features and F̂y.
     Itire,
-    /// `itire` without its last block: Fy from the three offsets. For sample
-    /// rates that do not resolve the peaks' inner/outer asymmetry (at 1 kHz
-    /// the peaks' Fy block scores 0.16 on held-out rig conditions, the
-    /// offsets' 0.007).
+    /// `itire` without its last two blocks: Fy from the three offsets, Fz
+    /// from the first Fz block. For sample rates that do not resolve the
+    /// peaks' inner/outer asymmetry (at 1 kHz the peaks' Fy block scores 0.16
+    /// on held-out rig conditions, the offsets' 0.007; the second Fz block,
+    /// fed the offsets' Fy, made Fz worse in the loop there).
     #[serde(rename = "itire-offsets")]
     #[value(name = "itire-offsets")]
     ItireOffsets,
@@ -104,25 +106,38 @@ impl Architecture {
                 },
                 BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
             ],
-            // Fy is estimated twice: from the offsets (precise on the rig, so
-            // α reads it), then, for the output, from the four axial peaks
-            // above their offsets (free of the gauges' drift, and read in the
-            // patch, without the offsets' lag).
-            Architecture::ItireOffsets => {
-                let mut b = Architecture::Itire.blocks();
-                b.pop();
-                b
+            // Fz and Fy are estimated twice. The first Fz rounds off the kink
+            // the axial peaks have at Fy = 0 (one-sided load transfer); the
+            // first Fy comes from the offsets, precise on the rig, and α reads
+            // both. The reported Fy comes from the four axial peaks above
+            // their offsets (free of the gauges' drift, and read in the patch,
+            // without the offsets' lag), the reported Fz from F̂y and the
+            // ch2/ch3 features, with the kink on a grid line (F̂y = 0).
+            Architecture::Itire | Architecture::ItireOffsets => {
+                let mut blocks = vec![
+                    BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
+                    BlockDef {
+                        output: Quantity::Fy,
+                        inputs: vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)],
+                    },
+                    BlockDef {
+                        output: Quantity::Alpha,
+                        inputs: vec![Source::LateralCoefficient, E(Quantity::Fz), F(OSx)],
+                    },
+                    BlockDef { output: Quantity::Fx, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
+                ];
+                if self == Architecture::Itire {
+                    blocks.push(BlockDef {
+                        output: Quantity::Fy,
+                        inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)],
+                    });
+                    blocks.push(BlockDef {
+                        output: Quantity::Fz,
+                        inputs: vec![E(Quantity::Fy), F(OSy2), F(Ey2f), F(Ex)],
+                    });
+                }
+                blocks
             }
-            Architecture::Itire => vec![
-                BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
-                BlockDef { output: Quantity::Fy, inputs: vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)] },
-                BlockDef {
-                    output: Quantity::Alpha,
-                    inputs: vec![Source::LateralCoefficient, E(Quantity::Fz), F(OSx)],
-                },
-                BlockDef { output: Quantity::Fx, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
-                BlockDef { output: Quantity::Fy, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
-            ],
         }
     }
 }
