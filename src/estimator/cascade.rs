@@ -362,13 +362,15 @@ impl Cascade {
             .unwrap_or_else(|| UnitCorrection::identity(unit))
     }
 
-    /// The blocks in evaluation order, e.g. `Fz (os_y2, eps_y2f) → Fy (…)`.
+    /// The blocks in evaluation order, by file stem, e.g. `fz_stage1 (os_y2,
+    /// eps_y2f, …) → fy_stage1 (…)`; an estimate input (`fy_hat`) is the
+    /// newest one before the block.
     pub fn describe(&self) -> String {
-        let block = |b: &Block| {
+        let block = |(b, bm): (&Block, &BlockManifest)| {
             let inputs: Vec<String> = b.def.inputs.iter().map(|s| s.name()).collect();
-            format!("{} ({})", b.def.output.name(), inputs.join(", "))
+            format!("{} ({})", bm.file.trim_end_matches(".fis"), inputs.join(", "))
         };
-        self.blocks.iter().map(block).collect::<Vec<_>>().join(" → ")
+        self.blocks.iter().zip(&self.manifest.blocks).map(block).collect::<Vec<_>>().join(" → ")
     }
 
     pub fn scratches(&self) -> Vec<Scratch> {
