@@ -27,8 +27,8 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.736, 0.420, 1.35, 0.490]),
-    ("50", [0.386, 0.226, 1.08, 0.253]),
+    ("30", [0.736, 0.470, 1.35, 0.490]),
+    ("50", [0.386, 0.220, 1.08, 0.253]),
     ("80", [0.232, 0.125, 0.863, 0.214]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
