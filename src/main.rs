@@ -14,7 +14,7 @@ use std::path::PathBuf;
     about = "Co-simulation testbed for strain-based intelligent tires",
     long_about = "itire drives a Formula-3-like car (rapier3d-f64, Magic Formula tires) through DLC, LC, \
 ISO 3888-2 and FMVSS 126 sine-with-dwell maneuvers, synthesizes the inner-liner strain gauges of each tire, \
-extracts the seed paper's eight features per passage and runs the calibrated four-block fuzzy estimator in \
+extracts the seed paper's eight features per passage and runs the calibrated cascade of fuzzy blocks in \
 the loop. `itire sweep` reproduces the seed's Tables 1 and 3."
 )]
 struct Cli {

@@ -1,8 +1,11 @@
-//! The four-block fuzzy cascade: the seed's (its Figure 9: α from (OSy2,
+//! The cascade of fuzzy blocks: the seed's (its Figure 9: α from (OSy2,
 //! εy2f, OSx); Fz from (εy2f, εy2r, εx, α̂); Fy from (εy1f, εy2r, OSy2, α̂);
 //! Fx from (εx, εy1f, εy1r, F̂z)) or ours (`Architecture::Itire`, and its
 //! variant for slow DAQs, `Architecture::ItireOffsets`). The
-//! manifest records the blocks, so a loaded cascade runs either. Every input
+//! manifest records the blocks, so a loaded cascade runs either. A quantity
+//! may be estimated more than once: the blocks in between read the earlier
+//! estimate, the cascade reports the last ([`block_stem`] names the files).
+//! Every input
 //! and output is min–max normalized to [−1, 1] (seed Eq. 6) with ranges taken
 //! from the calibration data only.
 //!

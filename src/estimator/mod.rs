@@ -1,4 +1,4 @@
-//! The estimator: our Mamdani fuzzy engine, the seed's four-block cascade,
+//! The estimator: our Mamdani fuzzy engine, the block cascades (the seed's and ours),
 //! rule learning, `.fis` / `.fll` I/O and the Pacejka-fit baseline. It sees
 //! `Features` and its own calibration files only: never any truth.
 
