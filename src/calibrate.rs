@@ -301,16 +301,22 @@ pub struct Learned {
     pub held_out_free_rolling: [ErrorAccumulator; 4],
 }
 
-/// The firing strengths of the grid cells a normalized input activates in
-/// uniform strong partitions, with product conjunction: (cell, strength).
-/// The strengths are the multilinear weights of the cell corners; they sum to 1.
-fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
+/// Row-major strides of a grid with `terms` terms per axis, and its cell count.
+fn grid_strides(terms: &[usize]) -> (Vec<usize>, usize) {
     let mut strides = vec![0; terms.len()];
     let mut stride = 1;
     for i in (0..terms.len()).rev() {
         strides[i] = stride;
         stride *= terms[i];
     }
+    (strides, stride)
+}
+
+/// The firing strengths of the grid cells a normalized input activates in
+/// uniform strong partitions, with product conjunction: (cell, strength).
+/// The strengths are the multilinear weights of the cell corners; they sum to 1.
+fn active_cells(x: &[f64], terms: &[usize]) -> Vec<(usize, f64)> {
+    let (strides, _) = grid_strides(terms);
     let mut cells: Vec<(usize, f64)> = vec![(0, 1.0)];
     for (i, &n) in terms.iter().enumerate() {
         let step = 2.0 / (n - 1) as f64;
@@ -350,16 +356,10 @@ fn fit_consequents(
     smoothness: f64,
 ) -> Result<EngineDef> {
     use crate::estimator::fuzzy::{NoRule, SNorm, TNorm, Term};
-    let n_in = terms.len();
-    let mut strides = vec![0; n_in];
-    let mut stride = 1;
-    for i in (0..n_in).rev() {
-        strides[i] = stride;
-        stride *= terms[i];
-    }
+    let (strides, cells) = grid_strides(terms);
     let out_centres: Vec<f64> =
         def.outputs[0].terms.iter().map(|t| t.as_trapezoid().map_or(0.0, |z| 0.5 * (z[1] + z[2]))).collect();
-    let mut cell_rule = vec![usize::MAX; stride];
+    let mut cell_rule = vec![usize::MAX; cells];
     let mut c0 = Vec::with_capacity(def.rules.len());
     for (r, rule) in def.rules.iter().enumerate() {
         let cell: usize = rule.antecedent.iter().map(|p| p.term * strides[p.input]).sum();
@@ -695,26 +695,29 @@ pub fn learn_cascade(
     };
     // Held-out check (upstream estimates, not truth): each block's row scores
     // the cascade up to it, the whole cascade gives the final figures.
+    // (unsaturated() scans every row, so the flags are worked out once.)
+    let test_free: Vec<bool> = test
+        .iter()
+        .map(|r| r.condition.kappa == 0.0 && unsaturated(r, &usable, settings.max_utilisation))
+        .collect();
     let score = |n: usize| -> Result<[[ErrorAccumulator; 4]; 3]> {
         let partial = Manifest { blocks: manifest.blocks[..n].to_vec(), ..manifest.clone() };
         let cascade = Cascade::from_parts(partial, defs[..n].to_vec())?;
         let mut scratch = cascade.scratches();
         let [mut learning, mut held, mut held_free] = [[ErrorAccumulator::default(); 4]; 3];
-        for (rows, is_test) in [(&train, false), (&test, true)] {
-            for r in rows.iter() {
-                let (e, _) = cascade.evaluate(&r.features, &mut scratch);
-                let free = r.condition.kappa == 0.0 && unsaturated(r, &usable, settings.max_utilisation);
-                for q in Quantity::ALL {
-                    let (t, v) = (truth_of(r, q), e[q as usize]);
-                    if !is_test {
-                        learning[q as usize].push(t, v);
-                    } else {
-                        held[q as usize].push(t, v);
-                        if free {
-                            held_free[q as usize].push(t, v);
-                        }
-                    }
-                }
+        let push = |acc: &mut [ErrorAccumulator; 4], r: &RigRow, e: &[f64; 4]| {
+            for q in Quantity::ALL {
+                acc[q as usize].push(truth_of(r, q), e[q as usize]);
+            }
+        };
+        for r in &train {
+            push(&mut learning, r, &cascade.evaluate(&r.features, &mut scratch).0);
+        }
+        for (r, &free) in test.iter().zip(&test_free) {
+            let (e, _) = cascade.evaluate(&r.features, &mut scratch);
+            push(&mut held, r, &e);
+            if free {
+                push(&mut held_free, r, &e);
             }
         }
         Ok([learning, held, held_free])
@@ -722,9 +725,11 @@ pub fn learn_cascade(
     let mut report = String::from(
         "| block | inputs | terms | rules learned (+filled) | seed's rules | E learning | E held out | E held out, κ = 0, unsaturated |\n|---|---|---|---:|---:|---:|---:|---:|\n",
     );
+    let mut whole = None;
     for (i, bm) in manifest.blocks.iter().enumerate() {
         let q = bm.def.output as usize;
         let [learning, held, held_free] = score(i + 1)?;
+        whole = Some((held, held_free));
         let _ = writeln!(
             report,
             "| {} | {} | {:?} → {} | {} (+{}) | {} | {:.4} | {:.4} | {:.4} |",
@@ -740,7 +745,7 @@ pub fn learn_cascade(
             held_free[q].normalized_error()
         );
     }
-    let [_, acc, acc_free] = score(manifest.blocks.len())?;
+    let (acc, acc_free) = whole.ok_or_else(|| Error::Other("a cascade without blocks".into()))?;
     let _ = writeln!(report, "\n{} rig conditions for learning, {} held out.", train.len(), test.len());
     Ok(Learned { manifest, defs, report, held_out: acc, held_out_free_rolling: acc_free })
 }
@@ -889,9 +894,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         println!("{}", learned.report);
         if let Some((n, [all, below_peak])) = &off_grid {
             let e = |acc: &[ErrorAccumulator; 4]| {
-                [Quantity::Alpha, Quantity::Fz, Quantity::Fx, Quantity::Fy]
-                    .map(|q| format!("{:.4}", acc[q as usize].normalized_error()))
-                    .join(" / ")
+                Quantity::ALL.map(|q| format!("{:.4}", acc[q as usize].normalized_error())).join(" / ")
             };
             println!(
                 "Off the learning grid ({n} conditions at the mid-points of every level, own noise), \
