@@ -123,6 +123,9 @@ pub trait StepObserver {
         estimates: &[Option<Estimate>; 4],
     );
     fn features(&mut self, _features: &Features) {}
+    /// An estimate, dated at the instant its features describe, released
+    /// at `released`; the truth at its instant (None before the truth window).
+    fn estimate(&mut self, _estimate: &Estimate, _released: f64, _truth: Option<&TireState>) {}
     fn finish(&mut self, _summary: &RunSummary) -> Result<()> {
         Ok(())
     }
@@ -232,6 +235,44 @@ fn lerp_state(a: &TireState, b: &TireState, t: f64) -> TireState {
     }
 }
 
+/// The recent truth of one wheel at every step. An estimate is dated at the
+/// instant its features describe, up to a revolution and a station gap
+/// before the passage that completes it; it is scored against the truth
+/// there. Bounded: the signals are streamed, only this window is kept.
+struct TruthHistory {
+    states: std::collections::VecDeque<TireState>,
+    capacity: usize,
+}
+
+impl TruthHistory {
+    /// Seconds of truth kept (a revolution at 5 km/h is 1.1 s).
+    const SPAN_S: f64 = 2.0;
+
+    fn new(dt: f64, first: TireState) -> Self {
+        let capacity = (Self::SPAN_S / dt).ceil() as usize + 1;
+        let mut states = std::collections::VecDeque::with_capacity(capacity);
+        states.push_back(first);
+        TruthHistory { states, capacity }
+    }
+
+    fn push(&mut self, s: TireState) {
+        if self.states.len() == self.capacity {
+            self.states.pop_front();
+        }
+        self.states.push_back(s);
+    }
+
+    /// The truth at `t`, linear between steps; None before the window.
+    fn at(&self, t: f64) -> Option<TireState> {
+        let i = self.states.partition_point(|s| s.t < t);
+        if i == 0 {
+            return (self.states.front()?.t == t).then(|| self.states[0]);
+        }
+        let b = self.states.get(i).unwrap_or(&self.states[i - 1]);
+        Some(lerp_state(&self.states[i - 1], b, t))
+    }
+}
+
 /// Runs one scenario to the end of its maneuver.
 pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
     let result = run_inner(s, &mut options);
@@ -334,6 +375,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     // The state after a step is the state before the next one.
     let mut state = car.state();
     let mut after = car.tire_states();
+    let mut history = after.map(|s| TruthHistory::new(dt, s));
     while !maneuver.finished() {
         if state.t > s.settings.max_duration {
             return Err(Error::Simulation {
@@ -349,6 +391,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         step_index += 1;
 
         for (k, wheel) in Wheel::ALL.iter().enumerate() {
+            history[k].push(after[k]);
             features.clear();
             tires[k].advance(&before[k], &after[k], s.settings.tire_temperature_c, &mut features);
             if tap && let Some(obs) = options.observer.as_deref_mut() {
@@ -365,8 +408,13 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                     && let Some(e) = est.consume(f)
                 {
                     scores[k].estimates += 1;
-                    if e.t >= s.settings.warmup {
-                        let truth = lerp_state(&before[k], &after[k], e.t);
+                    let truth = history[k].at(e.t);
+                    if let Some(obs) = options.observer.as_deref_mut() {
+                        obs.estimate(&e, state.t, truth.as_ref());
+                    }
+                    if e.t >= s.settings.warmup
+                        && let Some(truth) = truth
+                    {
                         // Each quantity at the passages that bring it news.
                         for q in Quantity::ALL.into_iter().filter(|&q| e.fresh[q as usize]) {
                             scores[k].passage[q as usize].push(q.of_state(&truth), q.of_estimate(&e));

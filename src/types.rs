@@ -122,6 +122,11 @@ impl Feature {
     pub fn index(self) -> usize {
         self as usize
     }
+    /// An offset (read outside the patch, at [`Features::t_offset`]) rather
+    /// than a peak (read in the patch, at [`Features::t`]).
+    pub fn is_offset(self) -> bool {
+        matches!(self, Feature::OSx | Feature::OSy1 | Feature::OSy2)
+    }
     /// Column / variable name used in CSV files and fuzzy engines.
     pub fn name(self) -> &'static str {
         match self {
@@ -193,7 +198,11 @@ impl std::ops::BitOr for Quality {
 /// crossed the patch centre.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Features {
+    /// When the patch centre passed the station (the peaks' instant) [s].
     pub t: f64,
+    /// The instant the offsets stand for: the mean time of their window's
+    /// samples (before the patch, so earlier than `t`) [s].
+    pub t_offset: f64,
     pub wheel: Wheel,
     /// Index of the gauge station (cross-section) in the layout.
     pub station: usize,

@@ -421,14 +421,56 @@ impl Cascade {
     }
 }
 
-/// One wheel's estimator in the loop: keeps the newest value of each
-/// feature (the two gauge stations pass the patch 123.75° apart) and runs the
-/// cascade whenever a passage arrives.
+/// A feature's two newest readings, each at the instant it stands for.
+#[derive(Debug, Clone, Copy)]
+struct FeatureTrack {
+    /// [older, newer] instants [s]; NaN until seen.
+    t: [f64; 2],
+    v: [f64; 2],
+}
+
+impl FeatureTrack {
+    const EMPTY: FeatureTrack = FeatureTrack { t: [f64::NAN; 2], v: [f64::NAN; 2] };
+
+    fn push(&mut self, t: f64, v: f64) {
+        self.t = [self.t[1], t];
+        self.v = [self.v[1], v];
+    }
+
+    /// The value at `tau`: interpolated between the two readings when `tau`
+    /// lies between them, else the newer one.
+    fn at(&self, tau: f64) -> f64 {
+        let [t0, t1] = self.t;
+        if t0.is_finite() && tau < t1 && t1 > t0 {
+            let w = ((tau - t0) / (t1 - t0)).clamp(0.0, 1.0);
+            self.v[0] + w * (self.v[1] - self.v[0])
+        } else {
+            self.v[1]
+        }
+    }
+}
+
+/// A feature not read for this many revolutions (a dead gauge, faulty
+/// passages) no longer holds the estimate's instant back; its last value is
+/// used and the estimate flagged STALE.
+const LIVE_REVOLUTIONS: f64 = 1.5;
+
+/// One wheel's estimator in the loop. The two gauge stations pass the patch
+/// 123.75° apart and a station's offsets are read before its peaks, so the
+/// newest readings of the eight features describe different instants. Each
+/// passage dates the estimate at the newest instant that every live feature
+/// has reached, and the features read after it are interpolated back to it:
+/// the inputs of a block are of one instant (the estimate arrives up to one
+/// station gap later than that instant).
 pub struct WheelEstimator {
     cascade: Arc<Cascade>,
     wheel: Wheel,
     correction: UnitCorrection,
-    latest: [f64; Feature::COUNT],
+    tracks: [FeatureTrack; Feature::COUNT],
+    /// Last passage time of each station (their spacing is the revolution).
+    last_passage: Vec<f64>,
+    /// The instant of the last estimate.
+    last_instant: f64,
     scratch: Vec<Scratch>,
     /// Feature permutation applied before the cascade (tests: a handicapped estimator).
     shuffle: Option<[usize; Feature::COUNT]>,
@@ -438,7 +480,16 @@ impl WheelEstimator {
     pub fn new(cascade: Arc<Cascade>, wheel: Wheel) -> Self {
         let correction = cascade.unit_correction(wheel.name());
         let scratch = cascade.scratches();
-        Self { cascade, wheel, correction, latest: [f64::NAN; Feature::COUNT], scratch, shuffle: None }
+        Self {
+            cascade,
+            wheel,
+            correction,
+            tracks: [FeatureTrack::EMPTY; Feature::COUNT],
+            last_passage: Vec::new(),
+            last_instant: f64::NEG_INFINITY,
+            scratch,
+            shuffle: None,
+        }
     }
 
     /// A deliberately degraded estimator: features reach the wrong inputs.
@@ -447,41 +498,66 @@ impl WheelEstimator {
         self
     }
 
-    /// Takes one passage; returns a new estimate once every feature has been seen.
+    /// The time since this station's previous passage (one revolution).
+    fn revolution(&mut self, station: usize, t: f64) -> f64 {
+        if self.last_passage.len() <= station {
+            self.last_passage.resize(station + 1, f64::NAN);
+        }
+        let period = t - self.last_passage[station];
+        self.last_passage[station] = t;
+        if period.is_finite() && period > 0.0 { period } else { f64::INFINITY }
+    }
+
+    /// Takes one passage; returns an estimate for a new instant once every
+    /// feature has been seen.
     pub fn consume(&mut self, f: &Features) -> Option<Estimate> {
         // A faulty passage is dropped whole; one with a caveat (too few
         // samples in the patch) is used and its flag carried to the estimate.
         let mut flagged = Quality(f.quality.0 & Quality::FEW_SAMPLES.0);
-        let mut brought = [false; Feature::COUNT];
+        let revolution = self.revolution(f.station, f.t);
         if f.quality.is_fault_free() {
             for feat in Feature::ALL {
                 if let Some(v) = f.get(feat) {
-                    brought[feat.index()] = true;
-                    self.latest[feat.index()] = self.correction.apply(feat, v);
+                    let t = if feat.is_offset() { f.t_offset } else { f.t };
+                    self.tracks[feat.index()].push(t, self.correction.apply(feat, v));
                 }
             }
         } else {
             flagged.insert(Quality::FAULT);
         }
-        if self.latest.iter().any(|v| !v.is_finite()) {
+        if self.tracks.iter().any(|tr| !tr.v[1].is_finite()) {
             return None;
         }
+        let horizon = f.t - LIVE_REVOLUTIONS * revolution;
+        let live: [bool; Feature::COUNT] = std::array::from_fn(|i| self.tracks[i].t[1] >= horizon);
+        let instant = (0..Feature::COUNT)
+            .filter(|&i| live[i])
+            .map(|i| self.tracks[i].t[1])
+            .fold(f64::INFINITY, f64::min);
+        if !instant.is_finite() || instant <= self.last_instant {
+            return None;
+        }
+        self.last_instant = instant;
+        if live.iter().any(|&l| !l) {
+            flagged.insert(Quality::STALE);
+        }
+        let aligned: [f64; Feature::COUNT] = std::array::from_fn(|i| self.tracks[i].at(instant));
         let input = match self.shuffle {
-            Some(p) => std::array::from_fn(|i| self.latest[p[i]]),
-            None => self.latest,
+            Some(p) => std::array::from_fn(|i| aligned[p[i]]),
+            None => aligned,
         };
         let (e, mut quality) = self.cascade.evaluate(&input, &mut self.scratch);
         quality.insert(flagged);
         let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
         Some(Estimate {
-            t: f.t,
+            t: instant,
             wheel: self.wheel,
             alpha: sign * e[Quantity::Alpha as usize],
             fz: e[Quantity::Fz as usize],
             fx: e[Quantity::Fx as usize],
             fy: sign * e[Quantity::Fy as usize],
             quality,
-            fresh: self.cascade.depends.map(|d| d.iter().zip(&brought).any(|(&d, &b)| d && b)),
+            fresh: self.cascade.depends.map(|d| d.iter().zip(&live).any(|(&d, &l)| d && l)),
         })
     }
 }

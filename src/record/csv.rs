@@ -1,11 +1,13 @@
 //! CSV time series of one run: `timeseries.csv` (one row per step: car
 //! state, driver inputs, and per wheel the full `TireState` and the held
-//! estimate) and `features.csv` (one row per passage). Written to temp files
+//! estimate), `features.csv` (one row per passage) and `estimates.csv` (one
+//! row per estimate: its instant, when it was released, the estimate and the
+//! truth at its instant). Written to temp files
 //! and renamed when the run ends, so a failed run leaves no partial file.
 
 use crate::cosim::{RunSummary, StepObserver};
 use crate::error::Result;
-use crate::types::{Estimate, Feature, Features, TireState, Wheel};
+use crate::types::{Estimate, Feature, Features, Quantity, TireState, Wheel};
 use crate::vehicle::{CarState, Controls};
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
@@ -57,9 +59,12 @@ pub struct CsvRecorder {
     dir: PathBuf,
     series: BufWriter<std::fs::File>,
     features: BufWriter<std::fs::File>,
+    estimates: BufWriter<std::fs::File>,
     line: String,
     error: Option<std::io::Error>,
 }
+
+const FILES: [&str; 3] = ["timeseries.csv", "features.csv", "estimates.csv"];
 
 fn tmp(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!(".{name}.tmp{}", std::process::id()))
@@ -80,15 +85,24 @@ impl CsvRecorder {
         }
         writeln!(series, "{header}")?;
         let mut features = BufWriter::new(std::fs::File::create(tmp(dir, "features.csv"))?);
-        let mut fh = String::from("t,wheel,station,quality");
+        let mut fh = String::from("t,t_offset,wheel,station,quality");
         for f in Feature::ALL {
             let _ = write!(fh, ",{}", f.name());
         }
         writeln!(features, "{fh}")?;
+        let mut estimates = BufWriter::new(std::fs::File::create(tmp(dir, "estimates.csv"))?);
+        let mut eh = String::from("t,released,wheel,quality");
+        for side in ["est", "true"] {
+            for q in Quantity::ALL {
+                let _ = write!(eh, ",{side}_{}", q.name());
+            }
+        }
+        writeln!(estimates, "{eh}")?;
         Ok(CsvRecorder {
             dir: dir.to_path_buf(),
             series,
             features,
+            estimates,
             line: String::with_capacity(4096),
             error: None,
         })
@@ -101,7 +115,8 @@ impl CsvRecorder {
         }
         self.series.flush()?;
         self.features.flush()?;
-        for name in ["timeseries.csv", "features.csv"] {
+        self.estimates.flush()?;
+        for name in FILES {
             std::fs::rename(tmp(&self.dir, name), self.dir.join(name))?;
         }
         Ok(())
@@ -111,7 +126,7 @@ impl CsvRecorder {
 impl Drop for CsvRecorder {
     fn drop(&mut self) {
         // A run that ended in an error leaves no partial file behind.
-        for name in ["timeseries.csv", "features.csv"] {
+        for name in FILES {
             let _ = std::fs::remove_file(tmp(&self.dir, name));
         }
     }
@@ -167,7 +182,7 @@ impl StepObserver for CsvRecorder {
     }
 
     fn features(&mut self, f: &Features) {
-        let mut l = format!("{},{},{},{}", f.t, f.wheel, f.station, f.quality.0);
+        let mut l = format!("{},{},{},{},{}", f.t, f.t_offset, f.wheel, f.station, f.quality.0);
         for v in f.values {
             if v.is_finite() {
                 let _ = write!(l, ",{v}");
@@ -180,6 +195,27 @@ impl StepObserver for CsvRecorder {
             && let Err(e) = self.features.write_all(l.as_bytes())
         {
             self.error = Some(e);
+        }
+    }
+
+    fn estimate(&mut self, e: &Estimate, released: f64, truth: Option<&TireState>) {
+        let mut l = format!("{},{},{},{}", e.t, released, e.wheel, e.quality.0);
+        for q in Quantity::ALL {
+            let _ = write!(l, ",{}", q.of_estimate(e));
+        }
+        for q in Quantity::ALL {
+            match truth {
+                Some(t) => {
+                    let _ = write!(l, ",{}", q.of_state(t));
+                }
+                None => l.push(','),
+            }
+        }
+        l.push('\n');
+        if self.error.is_none()
+            && let Err(err) = self.estimates.write_all(l.as_bytes())
+        {
+            self.error = Some(err);
         }
     }
 

@@ -66,6 +66,14 @@ impl cosim::StepObserver for Fanout<'_> {
     fn features(&mut self, f: &crate::types::Features) {
         self.0.iter_mut().for_each(|o| o.features(f));
     }
+    fn estimate(
+        &mut self,
+        e: &crate::types::Estimate,
+        released: f64,
+        truth: Option<&crate::types::TireState>,
+    ) {
+        self.0.iter_mut().for_each(|o| o.estimate(e, released, truth));
+    }
     fn finish(&mut self, summary: &RunSummary) -> Result<()> {
         // Every observer gets to finish; the first error is reported.
         let mut first = Ok(());

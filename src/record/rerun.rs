@@ -639,7 +639,8 @@ impl StepObserver for RerunRecorder {
     fn features(&mut self, f: &Features) {
         for feat in Feature::ALL {
             if let Some(v) = f.get(feat) {
-                self.features[f.wheel.index()][feat.index()].push(f.t, v);
+                let t = if feat.is_offset() { f.t_offset } else { f.t };
+                self.features[f.wheel.index()][feat.index()].push(t, v);
             }
         }
     }

@@ -89,6 +89,10 @@ struct Station {
     prev_store: Option<(Tag, usize)>,
     dth_sum: f64,
     dth_n: usize,
+    /// Sum and count of the offset window's sample times (the instant the
+    /// offsets stand for is their mean).
+    off_t_sum: f64,
+    off_t_n: usize,
 }
 
 /// Streams samples, emits `Features` per closed passage.
@@ -163,6 +167,8 @@ impl Extractor {
                 prev_store: None,
                 dth_sum: 0.0,
                 dth_n: 0,
+                off_t_sum: 0.0,
+                off_t_n: 0,
             })
             .collect();
         let ctx = Context {
@@ -331,6 +337,8 @@ impl Context {
             Tag::Offset => {
                 let store = th >= st.off_next;
                 if store {
+                    st.off_t_sum += t;
+                    st.off_t_n += 1;
                     let sides = if self.cfg.offset_mirror { 2.0 } else { 1.0 };
                     st.off_next = th + sides * (w1 - w0) / self.cfg.offset_samples as f64;
                 }
@@ -512,7 +520,15 @@ impl Context {
                 .map(|(_, &t)| t)
                 .unwrap_or(st.prev_t)
         };
-        out.push(Features { t: t - self.group_delay, wheel: self.wheel, station: st.index, values, quality });
+        let t_offset = if st.off_t_n > 0 { st.off_t_sum / st.off_t_n as f64 } else { t };
+        out.push(Features {
+            t: t - self.group_delay,
+            t_offset: t_offset - self.group_delay,
+            wheel: self.wheel,
+            station: st.index,
+            values,
+            quality,
+        });
     }
 }
 
@@ -531,6 +547,8 @@ impl Station {
         self.t_cross = f64::NAN;
         self.dth_sum = 0.0;
         self.dth_n = 0;
+        self.off_t_sum = 0.0;
+        self.off_t_n = 0;
         for tr in &mut self.track {
             tr.off.clear();
             tr.win.clear();
