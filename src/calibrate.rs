@@ -10,8 +10,8 @@
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
-    Architecture, BlockDef, BlockManifest, Cascade, MANIFEST, Manifest, Range, Source, UnitCorrection,
-    block_stem, offset_of, prepare,
+    Architecture, BlockDef, BlockManifest, Cascade, MANIFEST, Manifest, OutputCorrection, Range, Source,
+    UnitCorrection, block_stem, offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -769,32 +769,39 @@ pub fn score_on_rig(cascade: &Cascade, rows: &[RigRow], max_utilisation: f64) ->
     acc
 }
 
-/// Span check of one car tire on the rig: a few loads in straight running
-/// and at ±2° slip, the same conditions for the calibration tire; one gain
-/// per feature (least squares through the origin) maps the unit's features
-/// onto the calibration tire's (an affine map fitted worse in the loop). Per feature rather than per gauge:
-/// units differ in more than gauge gain (strain amplitudes, edge width, load
-/// transfer), and each feature feels those differently. Uses rig conditions
-/// and features only.
+/// Span check of one car tire on the rig: a few loads and speeds in straight
+/// running, at ±2° slip and at ±2 % slip ratio, the same conditions for the
+/// calibration tire. First one gain per feature (least squares through the
+/// origin) maps the unit's features onto the calibration tire's (an affine
+/// map per feature fitted worse in the loop); per feature rather than per
+/// gauge, because units differ in more than gauge gain (strain amplitudes,
+/// edge width, load transfer) and each feature feels those differently. Then
+/// the cascade runs on the unit's corrected features, and a gain and offset
+/// per reported quantity (least squares onto the calibration tire's
+/// estimates) take out what the feature gains leave. Three speeds, because
+/// units differ in their speed sensitivity too. Uses rig features only.
 pub fn span_check(
     tire: &crate::tire::TireParams,
     sensor: &SensorConfig,
     unit: &str,
     pressure_bar: f64,
     seed: u64,
+    cascade: &Cascade,
 ) -> UnitCorrection {
     let mf = crate::tire::MagicFormula::new(tire.clone(), Default::default());
     let mut conditions = Vec::new();
-    for fz in [500.0, 1000.0, 1500.0, 2000.0] {
-        for alpha_deg in [-2.0, 0.0, 2.0] {
-            conditions.push(RigCondition {
-                pressure_bar,
-                fz,
-                speed_kmh: 40.0,
-                alpha_deg,
-                kappa: 0.0,
-                gamma_deg: 0.0,
-            });
+    for speed_kmh in [30.0, 55.0, 80.0] {
+        for fz in [500.0, 1000.0, 1500.0, 2000.0] {
+            for (alpha_deg, kappa) in [(-2.0, 0.0), (0.0, 0.0), (2.0, 0.0), (0.0, -0.02), (0.0, 0.02)] {
+                conditions.push(RigCondition {
+                    pressure_bar,
+                    fz,
+                    speed_kmh,
+                    alpha_deg,
+                    kappa,
+                    gamma_deg: 0.0,
+                });
+            }
         }
     }
     let run = |label: &str| -> Vec<RigRow> {
@@ -819,7 +826,55 @@ pub fn span_check(
             *gain = num / den;
         }
     }
+    // Each reported output of the unit onto the calibration tire's at the
+    // same conditions (not onto the conditions: the cascade's own error
+    // there is the calibration tire's too, and this check is about the unit).
+    let mut scratch = cascade.scratches();
+    let rows: Vec<(&RigRow, [f64; Feature::COUNT])> = master
+        .iter()
+        .zip(&car)
+        .filter(|(m, u)| m.features.iter().chain(&u.features).all(|v| v.is_finite()))
+        .map(|(m, u)| (m, c.features(&u.features)))
+        .collect();
+    for (i, def) in cascade.defs().enumerate() {
+        let q = def.output as usize;
+        let pairs: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|(m, unit_features)| {
+                let (reference, _) = cascade.evaluate_upto(&m.features, &mut scratch, &[], i + 1);
+                let (unit, _) = cascade.evaluate_upto(unit_features, &mut scratch, &[], i + 1);
+                (unit[q], reference[q])
+            })
+            .collect();
+        let reported = cascade.defs().skip(i + 1).all(|d| d.output != def.output);
+        let fit = if reported && CORRECTED.contains(&def.output) { affine_fit(&pairs) } else { None };
+        c.blocks.push(fit.unwrap_or(OutputCorrection::IDENTITY));
+    }
     c
+}
+
+/// The quantities whose reported value the span check corrects. Not α: in
+/// the sweep its correction made α worse at 1 kHz (geometric mean of the
+/// Table 1 cells 0.17 → 0.24) and no better at 20 kHz.
+const CORRECTED: [Quantity; 3] = [Quantity::Fz, Quantity::Fx, Quantity::Fy];
+
+/// Least-squares y = gain · x + offset over (x, y) pairs; None when x does
+/// not vary (nothing to fit a gain to) or the gain comes out non-positive.
+fn affine_fit(pairs: &[(f64, f64)]) -> Option<OutputCorrection> {
+    let n = pairs.len() as f64;
+    if pairs.len() < 3 {
+        return None;
+    }
+    let mx = pairs.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pairs.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pairs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pairs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = pairs.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if !(sxx > 1e-12 * syy.max(f64::MIN_POSITIVE)) {
+        return None;
+    }
+    let gain = sxy / sxx;
+    (gain > 0.0 && gain.is_finite()).then(|| OutputCorrection { gain, offset: my - gain * mx })
 }
 
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
@@ -876,8 +931,10 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
                 Some((mid.conditions().len(), score_on_rig(&cascade, &rows, settings.max_utilisation)))
             }
         };
+        let uncorrected = Cascade::from_parts(learned.manifest.clone(), learned.defs.clone())?;
         for w in wheels {
-            learned.manifest.unit_corrections.push(span_check(tire, &sensor, w.name(), pressure_bar, a.seed));
+            let correction = span_check(tire, &sensor, w.name(), pressure_bar, a.seed, &uncorrected);
+            learned.manifest.unit_corrections.push(correction);
         }
         let alpha: Vec<f64> = rows.iter().map(|r| r.condition.alpha_deg.to_radians()).collect();
         let fz: Vec<f64> = rows.iter().map(|r| r.condition.fz).collect();
@@ -904,11 +961,27 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             );
         }
         println!(
-            "Span check of the car's tires (gain per feature: {}):\n",
-            Feature::ALL.map(|f| f.name()).join(" / ")
+            "Span check of the car's tires (gain per feature: {}; then gain, offset per block: {}):\n",
+            Feature::ALL.map(|f| f.name()).join(" / "),
+            learned
+                .manifest
+                .blocks
+                .iter()
+                .map(|b| b.file.trim_end_matches(".fis"))
+                .collect::<Vec<_>>()
+                .join(" / ")
         );
         for c in &learned.manifest.unit_corrections {
-            println!("- {}: {}", c.unit, c.gain.map(|g| format!("{g:.4}")).join(" / "));
+            println!(
+                "- {}: {}; {}",
+                c.unit,
+                c.gain.map(|g| format!("{g:.4}")).join(" / "),
+                c.blocks
+                    .iter()
+                    .map(|o| format!("{:.4}, {:.4}", o.gain, o.offset))
+                    .collect::<Vec<_>>()
+                    .join(" / ")
+            );
         }
         println!("\nPacejka-fit baseline (seed Eq. 9, as its Table 2):\n\n{}", fit.to_markdown());
         eprintln!("wrote {}", axle_dir.join(MANIFEST).display());

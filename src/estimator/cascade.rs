@@ -229,20 +229,44 @@ pub struct Manifest {
     pub baseline: Option<PacejkaFit>,
 }
 
-/// How one car tire's features map onto the calibration tire's: one gain
-/// per feature.
+/// How one car tire's readings map onto the calibration tire's: one gain
+/// per feature, then an affine correction of each reported quantity (what the
+/// feature gains leave: a unit's gauges sit a little off, its load transfer
+/// differs, and the blocks feel that in the differences between features).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UnitCorrection {
     pub unit: String,
     pub gain: [f64; Feature::COUNT],
+    /// Per block, in evaluation order: the correction y = gain · ŷ + offset
+    /// of its output where that is reported (none: identity).
+    #[serde(default)]
+    pub blocks: Vec<OutputCorrection>,
+}
+
+/// y = gain · ŷ + offset.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OutputCorrection {
+    pub gain: f64,
+    pub offset: f64,
+}
+
+impl OutputCorrection {
+    pub const IDENTITY: OutputCorrection = OutputCorrection { gain: 1.0, offset: 0.0 };
+    pub fn apply(&self, y: f64) -> f64 {
+        self.gain * y + self.offset
+    }
 }
 
 impl UnitCorrection {
     pub fn identity(unit: &str) -> Self {
-        Self { unit: unit.into(), gain: [1.0; Feature::COUNT] }
+        Self { unit: unit.into(), gain: [1.0; Feature::COUNT], blocks: Vec::new() }
     }
     pub fn apply(&self, f: Feature, value: f64) -> f64 {
         self.gain[f.index()] * value
+    }
+    /// The features with the gains applied.
+    pub fn features(&self, features: &[f64; Feature::COUNT]) -> [f64; Feature::COUNT] {
+        std::array::from_fn(|i| self.gain[i] * features[i])
     }
 }
 
@@ -381,6 +405,11 @@ impl Cascade {
         self.blocks.iter().zip(&self.manifest.blocks).map(block).collect::<Vec<_>>().join(" → ")
     }
 
+    /// The block definitions, in evaluation order.
+    pub fn defs(&self) -> impl Iterator<Item = &BlockDef> {
+        self.blocks.iter().map(|b| &b.def)
+    }
+
     pub fn scratches(&self) -> Vec<Scratch> {
         self.blocks.iter().map(|b| b.engine.scratch()).collect()
     }
@@ -388,11 +417,36 @@ impl Cascade {
     /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
     /// Fx, Fy) and the quality of the result.
     pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
+        self.evaluate_upto(features, scratch, &[], self.blocks.len())
+    }
+
+    /// [`Self::evaluate`] with a unit's per-block output corrections.
+    pub fn evaluate_corrected(
+        &self,
+        features: &[f64; Feature::COUNT],
+        scratch: &mut [Scratch],
+        corrections: &[OutputCorrection],
+    ) -> ([f64; 4], Quality) {
+        self.evaluate_upto(features, scratch, corrections, self.blocks.len())
+    }
+
+    /// Runs the first `blocks` blocks. The reported value of block `i`'s
+    /// quantity is its output corrected by `corrections[i]` (identity where
+    /// there is none); later blocks read the uncorrected outputs, which are
+    /// what they were learned on.
+    pub fn evaluate_upto(
+        &self,
+        features: &[f64; Feature::COUNT],
+        scratch: &mut [Scratch],
+        corrections: &[OutputCorrection],
+        blocks: usize,
+    ) -> ([f64; 4], Quality) {
         let relative = prepare(features, true);
         let mut est = [f64::NAN; 4]; // indexed by Quantity as usize
+        let mut reported = [f64::NAN; 4];
         let mut quality = Quality::OK;
         let mut x = [0.0f64; 8];
-        for (b, s) in self.blocks.iter().zip(scratch.iter_mut()) {
+        for (k, (b, s)) in self.blocks.iter().zip(scratch.iter_mut()).take(blocks).enumerate() {
             for (i, src) in b.def.inputs.iter().enumerate() {
                 let raw = match *src {
                     Source::Feature(f) if b.peaks_above_offset => relative[f.index()],
@@ -415,9 +469,11 @@ impl Cascade {
             if s.no_rule_count != before {
                 quality.insert(Quality::NO_RULE);
             }
-            est[b.def.output as usize] = b.output_range.denormalize(y);
+            let y = b.output_range.denormalize(y);
+            est[b.def.output as usize] = y;
+            reported[b.def.output as usize] = corrections.get(k).map_or(y, |c| c.apply(y));
         }
-        (est, quality)
+        (reported, quality)
     }
 }
 
@@ -546,7 +602,8 @@ impl WheelEstimator {
             Some(p) => std::array::from_fn(|i| aligned[p[i]]),
             None => aligned,
         };
-        let (e, mut quality) = self.cascade.evaluate(&input, &mut self.scratch);
+        let (e, mut quality) =
+            self.cascade.evaluate_corrected(&input, &mut self.scratch, &self.correction.blocks);
         quality.insert(flagged);
         let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
         Some(Estimate {
