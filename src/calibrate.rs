@@ -870,11 +870,11 @@ fn affine_fit(pairs: &[(f64, f64)]) -> Option<OutputCorrection> {
     let sxx: f64 = pairs.iter().map(|p| (p.0 - mx).powi(2)).sum();
     let sxy: f64 = pairs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
     let syy: f64 = pairs.iter().map(|p| (p.1 - my).powi(2)).sum();
-    if !(sxx > 1e-12 * syy.max(f64::MIN_POSITIVE)) {
+    if sxx.is_nan() || sxx <= 1e-12 * syy.max(f64::MIN_POSITIVE) {
         return None;
     }
     let gain = sxy / sxx;
-    (gain > 0.0 && gain.is_finite()).then(|| OutputCorrection { gain, offset: my - gain * mx })
+    (gain > 0.0 && gain.is_finite()).then_some(OutputCorrection { gain, offset: my - gain * mx })
 }
 
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
