@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.736, 0.470, 1.35, 0.490]),
-    ("50", [0.386, 0.220, 1.08, 0.253]),
-    ("80", [0.232, 0.125, 0.863, 0.214]),
+    ("30", [0.588, 0.327, 1.22, 0.213]),
+    ("50", [0.147, 0.135, 0.906, 0.079]),
+    ("80", [0.0684, 0.108, 0.781, 0.0395]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.788, 0.509, 26.1, 0.764]),
-    ("50", [0.405, 0.704, 22.9, 0.428]),
-    ("80", [0.405, 0.255, 11.3, 0.262]),
+    ("30", [0.523, 0.486, 26.1, 0.499]),
+    ("50", [0.156, 0.625, 21.3, 0.165]),
+    ("80", [0.316, 0.211, 8.92, 0.0793]),
 ];
 
 /// Cells of a report above their regression limits.
