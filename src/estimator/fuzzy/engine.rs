@@ -300,8 +300,12 @@ impl Engine {
         // Other aggregations: ≤ 3 pieces per fired consequent, no crossings.
         let any_other = self.def.outputs.iter().any(|o| o.aggregation != SNorm::Max);
         let contrib = if any_other { self.n_consequents } else { 0 };
-        let max_pieces = 3 * max_out_terms.max(contrib);
-        let crossings = 3 * max_out_terms * (3 * max_out_terms).saturating_sub(1) / 2;
+        // The bounds are for every output term firing at once; a grid-rule
+        // engine fires a handful, so reserve at most a few thousand and let
+        // the buffers grow (once) if an engine needs more.
+        const RESERVE_CAP: usize = 4096;
+        let max_pieces = (3 * max_out_terms.max(contrib)).min(RESERVE_CAP);
+        let crossings = (3 * max_out_terms * (3 * max_out_terms).saturating_sub(1) / 2).min(RESERVE_CAP);
         Scratch {
             x: vec![0.0; self.n_inputs()],
             mu: vec![0.0; n_in_terms],
