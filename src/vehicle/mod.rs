@@ -218,6 +218,11 @@ impl Vehicle {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -GRAVITY);
         world.integration_parameters.dt = dt;
+        // One substep: the chassis has no contacts or joints to resolve, and
+        // the corner forces are computed once per step anyway (4 substeps, the
+        // default, cost a third of the vehicle's time and changed the sweep's
+        // errors in the third digit).
+        world.integration_parameters.num_solver_iterations = 1;
         let mass = MassProperties::new(
             Vector::ZERO,
             c.mass_kg,
