@@ -8,7 +8,9 @@
 //!    sensor samples at its own rate from the tire state interpolated across
 //!    the step, the feature extractor closes passages, and the estimator runs
 //!    on each passage (the estimate is held between passages);
-//! 4. metrics and recorders take what the step produced.
+//! 4. metrics and recorders take what the step produced: the held estimate
+//!    against this step's truth, a new estimate against the truth at its own
+//!    instant (from a bounded window of recent truth).
 
 use crate::error::{Error, Result};
 use crate::estimator::baseline::PacejkaFit;
@@ -22,14 +24,15 @@ use crate::vehicle::{CarState, Controls, Vehicle};
 use serde::Serialize;
 
 /// Per wheel and quantity: the held estimate against the 1 kHz truth, and
-/// the estimate at each passage against the truth at that instant.
+/// each estimate against the truth at its own instant (the one its features
+/// describe).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct WheelScores {
     pub held: [ErrorAccumulator; 4],
     pub passage: [ErrorAccumulator; 4],
     /// The Pacejka-fit baseline for Fy, fed the true α and Fz (1 kHz).
     pub baseline_fy: ErrorAccumulator,
-    /// The same baseline at the passage instants.
+    /// The same baseline at the estimates' instants.
     pub baseline_fy_passage: ErrorAccumulator,
     pub estimates: u64,
     pub flagged_passages: u64,

@@ -3,7 +3,8 @@
 //! truth, ŷ the estimate and μ the mean of the truth over the period.
 //!
 //! Samples are equally weighted: the 1 kHz truth has a constant dt, and the
-//! passage-instant pairs are scored as a sequence, as a data logger would.
+//! pairs at the estimates' instants are scored as a sequence, as a data
+//! logger would.
 //! Accumulators merge, so the three maneuvers of one speed combine into one
 //! cell as in the seed's Table 1.
 

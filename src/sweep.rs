@@ -362,7 +362,9 @@ pub fn to_markdown(r: &SweepReport) -> String {
     let _ = writeln!(
         s,
         "## Table 1 — normalized error E = ε/σ of the fuzzy estimator (ours / seed)\n\n\
-         Passage-instant scoring (each quantity vs. truth when a gauge its block reads crossed the patch centre); \
+         Scored at the estimates' instants: each estimate against the truth at the instant its features describe \
+         (peaks at the patch-centre crossing, offsets at the middle of their window, newer readings interpolated \
+         back to it); the estimator releases it up to one gauge-station gap later; \
          sensor preset `{}`, seed {}. α in the ISO-W convention (tan α = Vcy/|Vcx|).\n",
         r.sensor_preset, r.seed
     );

@@ -222,6 +222,8 @@ impl Features {
 /// The estimator's output for one wheel.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
+    /// The instant the estimate describes (its features' common instant,
+    /// before the passage that completed it) [s].
     pub t: f64,
     pub wheel: Wheel,
     pub alpha: f64,
@@ -229,9 +231,10 @@ pub struct Estimate {
     pub fx: f64,
     pub fy: f64,
     pub quality: Quality,
-    /// Per quantity (indexed by `Quantity as usize`): whether this passage
-    /// carried a feature its block reads. The others repeat an estimate made
-    /// at an earlier passage, and passage-instant scoring skips them.
+    /// Per quantity (indexed by `Quantity as usize`): whether a feature its
+    /// blocks read is live (read within the last revolutions). A quantity
+    /// fed only by dead gauges repeats old readings, and instant scoring
+    /// skips it.
     pub fresh: [bool; 4],
 }
 

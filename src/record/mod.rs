@@ -144,7 +144,7 @@ pub fn run_with_recording(
     } else {
         print!("{}", summary_text(&result.summary));
         if result.summary.estimator {
-            println!("normalized error (passage instants):");
+            println!("normalized error (at the estimates' instants):");
             for (k, w) in crate::types::Wheel::ALL.iter().enumerate() {
                 let sc = &result.scores[k];
                 println!(
