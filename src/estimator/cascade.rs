@@ -356,9 +356,11 @@ impl Cascade {
             .map_err(|e| InputError::new(&path, format!("cannot read: {e}")))?;
         let manifest: Manifest = serde_json::from_str(&text)
             .map_err(|e| InputError::new(&path, format!("not a cascade manifest: {e}")).at_line(e.line()))?;
+        // The blocks parse in parallel (a learned block is ~0.7 MB of text).
+        use rayon::prelude::*;
         let defs = manifest
             .blocks
-            .iter()
+            .par_iter()
             .map(|b| fuzzy::read_def(&dir.join(&b.file)))
             .collect::<Result<Vec<_>>>()?;
         Cascade::from_parts(manifest, defs)

@@ -368,6 +368,10 @@ pub struct ConeCheck {
     half_tire: f64,
     prev: Option<[[f64; 2]; 4]>,
     hit: Vec<bool>,
+    /// Cone indices sorted by x, and their x (a patch only meets the cones
+    /// within a few metres of it).
+    by_x: Vec<usize>,
+    xs: Vec<f64>,
     pub hits: Vec<ConeHit>,
     /// Per gate: the smallest distance from a patch edge to a lane limit
     /// (negative: outside the lane); +∞ until a patch has been in the gate.
@@ -376,10 +380,15 @@ pub struct ConeCheck {
 
 impl ConeCheck {
     pub fn new(course: &Course, tire_width: f64) -> Self {
+        let mut by_x: Vec<usize> = (0..course.cones.len()).collect();
+        by_x.sort_by(|&a, &b| course.cones[a].x.total_cmp(&course.cones[b].x).then(a.cmp(&b)));
+        let xs = by_x.iter().map(|&i| course.cones[i].x).collect();
         ConeCheck {
             half_tire: 0.5 * tire_width,
             prev: None,
             hit: vec![false; course.cones.len()],
+            by_x,
+            xs,
             hits: Vec::new(),
             min_margin: vec![f64::INFINITY; course.gates.len()],
         }
@@ -397,8 +406,11 @@ impl ConeCheck {
                     self.min_margin[gi] = self.min_margin[gi].min(m);
                 }
             }
-            for (ci, cone) in course.cones.iter().enumerate() {
-                if self.hit[ci] || (cone.x - p1[0]).abs() > 3.0 {
+            let first = self.xs.partition_point(|&x| x < p1[0] - CONE_REACH_M);
+            let last = self.xs.partition_point(|&x| x <= p1[0] + CONE_REACH_M);
+            for &ci in &self.by_x[first..last] {
+                let cone = &course.cones[ci];
+                if self.hit[ci] {
                     continue;
                 }
                 // Distance from the cone centre to the patch's path over this step.
@@ -423,6 +435,10 @@ impl ConeCheck {
         self.hits.iter().filter(|h| course.cones[h.cone].gate == gate).count()
     }
 }
+
+/// Cones farther than this along x from a patch are not checked (a patch
+/// moves < 0.1 m per step; cones and patches are < 0.5 m across).
+const CONE_REACH_M: f64 = 3.0;
 
 fn seg_dist(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);

@@ -41,6 +41,8 @@ struct VarBuild {
     name: Option<String>,
     range: Option<(f64, f64)>,
     terms: Vec<(usize, Term)>,
+    /// MF numbers seen (a learned block has thousands: no linear search).
+    seen: std::collections::HashSet<usize>,
     lock_range: bool,
     default: f64,
     hold: bool,
@@ -53,6 +55,7 @@ impl VarBuild {
             name: None,
             range: None,
             terms: Vec::new(),
+            seen: std::collections::HashSet::new(),
             lock_range: false,
             default: f64::NAN,
             hold: false,
@@ -230,7 +233,7 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                             .ok()
                             .filter(|&k| k >= 1)
                             .ok_or_else(|| err(ln, key, format!("bad MF key `{key}`")))?;
-                        if v.terms.iter().any(|(j, _)| *j == k) {
+                        if !v.seen.insert(k) {
                             return Err(err(ln, key, format!("{key} defined twice")));
                         }
                         v.terms.push((k, parse_mf(value).map_err(|m| err(ln, key, m))?));
