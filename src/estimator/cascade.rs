@@ -443,6 +443,21 @@ impl Cascade {
         corrections: &[OutputCorrection],
         blocks: usize,
     ) -> ([f64; 4], Quality) {
+        self.evaluate_with(features, scratch, corrections, &[], blocks, &mut [])
+    }
+
+    /// [`Self::evaluate_upto`], adding `shifts[i]` to block `i`'s output
+    /// before the later blocks read it, and writing each block's (shifted)
+    /// output to `outputs[i]` where there is room.
+    pub fn evaluate_with(
+        &self,
+        features: &[f64; Feature::COUNT],
+        scratch: &mut [Scratch],
+        corrections: &[OutputCorrection],
+        shifts: &[f64],
+        blocks: usize,
+        outputs: &mut [f64],
+    ) -> ([f64; 4], Quality) {
         let relative = prepare(features, true);
         let mut est = [f64::NAN; 4]; // indexed by Quantity as usize
         let mut reported = [f64::NAN; 4];
@@ -471,7 +486,10 @@ impl Cascade {
             if s.no_rule_count != before {
                 quality.insert(Quality::NO_RULE);
             }
-            let y = b.output_range.denormalize(y);
+            let y = b.output_range.denormalize(y) + shifts.get(k).copied().unwrap_or(0.0);
+            if let Some(o) = outputs.get_mut(k) {
+                *o = y;
+            }
             est[b.def.output as usize] = y;
             reported[b.def.output as usize] = corrections.get(k).map_or(y, |c| c.apply(y));
         }
@@ -513,6 +531,78 @@ impl FeatureTrack {
 /// used and the estimate flagged STALE.
 const LIVE_REVOLUTIONS: f64 = 1.5;
 
+/// The offsets drift with their gauges (a random walk the tare cannot
+/// remove), and so does a Fy read from them; a Fy read from the peaks above
+/// their offsets does not. The tracker averages the difference of the two
+/// over [`DRIFT_TIME_CONSTANT_S`] and takes it off the offsets' Fy before the
+/// blocks after it (α) read it: the offsets' precision from one passage to
+/// the next, the peaks' freedom from drift over seconds.
+#[derive(Debug, Clone)]
+struct OffsetDriftTracker {
+    /// The first Fy block that reads an offset, the reported Fy block when
+    /// it reads only peaks above their offsets, and the last Fz block before
+    /// it.
+    drifting: usize,
+    reference: usize,
+    fz_block: usize,
+    /// Current estimate of the drifting block's error [N], and the instant
+    /// it was last updated.
+    error: f64,
+    last_instant: f64,
+}
+
+/// Averaging time of the offsets' drift [s]. The gauges drift as a random
+/// walk (0.5 µε/√s by default), which moves the offsets' Fy by tens of N in
+/// a few seconds; the peaks' Fy is noisier from passage to passage. Chosen
+/// in the sweep (seeds 1 and 2): 0.5, 1 and 3 s gave α geometric means of
+/// 0.08–0.09, 1 s the lowest.
+const DRIFT_TIME_CONSTANT_S: f64 = 1.0;
+
+/// The tracker learns only while |F̂y| ≤ this share of F̂z (the peaks' Fy,
+/// read near straight running, where it is most accurate). Without the gate
+/// the 80 km/h α got worse (worst cell 0.057 → 0.14 at 2 s).
+const DRIFT_TRACKING_MAX_LATERAL: f64 = 0.15;
+
+impl OffsetDriftTracker {
+    fn for_cascade(cascade: &Cascade) -> Option<Self> {
+        let is_fy = |b: &&Block| b.def.output == Quantity::Fy;
+        let reads_offset =
+            |b: &Block| b.def.inputs.iter().any(|s| matches!(s, Source::Feature(f) if f.is_offset()));
+        let drifting = cascade.blocks.iter().position(|b| is_fy(&b) && reads_offset(b))?;
+        let reference = cascade.blocks.iter().rposition(|b| b.def.output == Quantity::Fy)?;
+        let r = &cascade.blocks[reference];
+        let peaks_only = r.peaks_above_offset && r.def.inputs.iter().all(|s| matches!(s, Source::Feature(_)));
+        (reference > drifting && !reads_offset(r) && peaks_only).then_some(OffsetDriftTracker {
+            drifting,
+            reference,
+            fz_block: cascade.blocks[..reference].iter().rposition(|b| b.def.output == Quantity::Fz)?,
+            error: 0.0,
+            last_instant: f64::NAN,
+        })
+    }
+
+    /// Takes the block outputs of an estimate at `instant`.
+    fn update(&mut self, instant: f64, outputs: &[f64]) {
+        let (raw, reference) = (outputs[self.drifting] + self.error, outputs[self.reference]);
+        if !(raw.is_finite() && reference.is_finite()) {
+            return;
+        }
+        // Only near straight running: in a maneuver the two Fy differ by
+        // their calibration errors, which are not drift.
+        if reference.abs() > DRIFT_TRACKING_MAX_LATERAL * outputs[self.fz_block].abs() {
+            self.last_instant = instant;
+            return;
+        }
+        let dt = instant - self.last_instant;
+        self.last_instant = instant;
+        if dt.is_nan() || dt <= 0.0 {
+            return;
+        }
+        let w = 1.0 - (-dt / DRIFT_TIME_CONSTANT_S).exp();
+        self.error += w * ((raw - reference) - self.error);
+    }
+}
+
 /// One wheel's estimator in the loop. The two gauge stations pass the patch
 /// 123.75° apart and a station's offsets are read before its peaks, so the
 /// newest readings of the eight features describe different instants. Each
@@ -529,6 +619,10 @@ pub struct WheelEstimator {
     last_passage: Vec<f64>,
     /// The instant of the last estimate.
     last_instant: f64,
+    drift: Option<OffsetDriftTracker>,
+    /// Scratch: each block's output and shift.
+    outputs: Vec<f64>,
+    shifts: Vec<f64>,
     scratch: Vec<Scratch>,
     /// Feature permutation applied before the cascade (tests: a handicapped estimator).
     shuffle: Option<[usize; Feature::COUNT]>,
@@ -538,6 +632,8 @@ impl WheelEstimator {
     pub fn new(cascade: Arc<Cascade>, wheel: Wheel) -> Self {
         let correction = cascade.unit_correction(wheel.name());
         let scratch = cascade.scratches();
+        let n_blocks = cascade.blocks.len();
+        let drift = OffsetDriftTracker::for_cascade(&cascade);
         Self {
             cascade,
             wheel,
@@ -545,6 +641,9 @@ impl WheelEstimator {
             tracks: [FeatureTrack::EMPTY; Feature::COUNT],
             last_passage: Vec::new(),
             last_instant: f64::NEG_INFINITY,
+            drift,
+            outputs: vec![f64::NAN; n_blocks],
+            shifts: vec![0.0; n_blocks],
             scratch,
             shuffle: None,
         }
@@ -604,8 +703,20 @@ impl WheelEstimator {
             Some(p) => std::array::from_fn(|i| aligned[p[i]]),
             None => aligned,
         };
-        let (e, mut quality) =
-            self.cascade.evaluate_corrected(&input, &mut self.scratch, &self.correction.blocks);
+        if let Some(d) = &self.drift {
+            self.shifts[d.drifting] = -d.error;
+        }
+        let (e, mut quality) = self.cascade.evaluate_with(
+            &input,
+            &mut self.scratch,
+            &self.correction.blocks,
+            &self.shifts,
+            self.outputs.len(),
+            &mut self.outputs,
+        );
+        if let Some(d) = &mut self.drift {
+            d.update(instant, &self.outputs);
+        }
         quality.insert(flagged);
         let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
         Some(Estimate {
