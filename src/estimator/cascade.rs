@@ -581,9 +581,11 @@ impl OffsetDriftTracker {
         })
     }
 
-    /// Takes the block outputs of an estimate at `instant`.
-    fn update(&mut self, instant: f64, outputs: &[f64]) {
-        let (raw, reference) = (outputs[self.drifting] + self.error, outputs[self.reference]);
+    /// Takes the block outputs of an estimate at `instant` and the unit's
+    /// span-check corrections (the reference is the Fy as reported).
+    fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection]) {
+        let reported = |k: usize| corrections.get(k).map_or(outputs[k], |c| c.apply(outputs[k]));
+        let (raw, reference) = (outputs[self.drifting] + self.error, reported(self.reference));
         if !(raw.is_finite() && reference.is_finite()) {
             return;
         }
@@ -715,7 +717,7 @@ impl WheelEstimator {
             &mut self.outputs,
         );
         if let Some(d) = &mut self.drift {
-            d.update(instant, &self.outputs);
+            d.update(instant, &self.outputs, &self.correction.blocks);
         }
         quality.insert(flagged);
         let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
