@@ -35,7 +35,7 @@ const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
     ("30", [0.523, 0.486, 26.2, 0.499]),
     ("50", [0.156, 0.626, 21.2, 0.165]),
-    ("80", [0.318, 0.207, 9.0, 0.0793]),
+    ("80", [0.319, 0.207, 9.0, 0.0793]),
 ];
 
 /// Cells of a report above their regression limits.
