@@ -69,9 +69,10 @@ pub struct RunSummary {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Trace {
     pub t: Vec<f64>,
-    /// Per wheel: truth (α, Fz, Fx, Fy) and held estimate (NaN before the first).
+    /// Per wheel: truth (α, Fz, Fx, Fy).
     pub truth: [Vec<[f64; 4]>; 4],
-    pub estimate: [Vec<[f64; 4]>; 4],
+    /// Per wheel: every estimate at the instant it describes.
+    pub dated: [Vec<(f64, [f64; 4])>; 4],
     pub baseline_fy: [Vec<f64>; 4],
 }
 
@@ -411,6 +412,9 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                     && let Some(e) = est.consume(f)
                 {
                     scores[k].estimates += 1;
+                    if let Some(tr) = trace.as_mut() {
+                        tr.dated[k].push((e.t, [e.alpha, e.fz, e.fx, e.fy]));
+                    }
                     let truth = history[k].at(e.t);
                     if let Some(obs) = options.observer.as_deref_mut() {
                         obs.estimate(&e, state.t, truth.as_ref());
@@ -459,10 +463,6 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
             for k in 0..4 {
                 let st = &after[k];
                 tr.truth[k].push([st.alpha, st.fz, st.fx, st.fy]);
-                tr.estimate[k].push(match &held[k] {
-                    Some(e) => [e.alpha, e.fz, e.fx, e.fy],
-                    None => [f64::NAN; 4],
-                });
                 tr.baseline_fy[k]
                     .push(baselines[k].as_ref().map_or(f64::NAN, |b| baseline_fy(b, Wheel::ALL[k], st)));
             }

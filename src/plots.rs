@@ -44,8 +44,8 @@ const QUANTITIES: [(&str, &str, f64); 4] =
     [("α", "deg", 180.0 / std::f64::consts::PI), ("Fz", "N", 1.0), ("Fx", "N", 1.0), ("Fy", "N", 1.0)];
 
 /// One figure per speed: per wheel (rows) and quantity (columns), the truth
-/// and the held fuzzy estimate over the maneuvers laid end to end, and the
-/// Pacejka fit for Fy.
+/// and the fuzzy estimates (each at the instant it describes, as Table 1
+/// scores them) over the maneuvers laid end to end, and the Pacejka fit for Fy.
 pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> {
     ensure_font()?;
     std::fs::create_dir_all(dir)?;
@@ -77,14 +77,16 @@ pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> 
                         for (i, &t) in tr.t.iter().enumerate() {
                             let x = offset + t;
                             truth.push((x, tr.truth[w][i][q] * scale));
-                            let e = tr.estimate[w][i][q] * scale;
-                            if e.is_finite() {
-                                est.push((x, e));
-                            }
                             if q == 3 && tr.baseline_fy[w][i].is_finite() {
                                 base.push((x, tr.baseline_fy[w][i]));
                             }
                         }
+                        est.extend(
+                            tr.dated[w]
+                                .iter()
+                                .filter(|(_, e)| e[q].is_finite())
+                                .map(|(t, e)| (offset + t, e[q] * scale)),
+                        );
                         offset += tr.t.last().copied().unwrap_or(0.0);
                     }
                     let (lo, hi) = truth

@@ -67,22 +67,31 @@ fn rrd_layout_and_values_match_the_csv() {
         assert_eq!(v, v_csv, "sample {i}: rrd {v} vs csv {v_csv}");
         assert!((*t_ns - (t * 1e9).round() as i64).abs() <= 1, "sample {i}: time {t_ns} ns vs {t} s");
     }
-    // The estimate is logged once per new value (a staircase in the viewer):
-    // holding each logged value reproduces the CSV's held column row for row.
+    // The estimate is logged once per new value, at the instant it
+    // describes: the rows of the CSV's estimates.csv for L1, one for one.
     let est = &r.scalars["/tires/L1/fy/estimate"];
     assert!(est.len() > 50, "only {} estimates", est.len());
-    let est_csv: Vec<Option<f64>> = csv_text_column(&csv, "L1_est_fy");
-    let mut j = 0;
-    let mut held: Option<f64> = None;
-    for (i, (t, e_csv)) in t_csv.iter().zip(&est_csv).enumerate() {
-        let t_ns = (t * 1e9).round() as i64;
-        while j < est.len() && est[j].0 <= t_ns + 1 {
-            held = Some(est[j].1);
-            j += 1;
-        }
-        assert_eq!(held, *e_csv, "row {i} (t = {t} s): held estimate differs");
+    let dated: Vec<(f64, f64)> = {
+        let text = std::fs::read_to_string(dir.join("csv/estimates.csv")).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        let (it, iw, ify) = (col("t"), col("wheel"), col("est_fy"));
+        lines
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|c| c[iw] == "L1")
+            .map(|c| (c[it].parse().unwrap(), c[ify].parse().unwrap()))
+            .collect()
+    };
+    assert_eq!(est.len(), dated.len(), "estimate count differs from estimates.csv");
+    for (i, ((t_ns, v), (t, v_csv))) in est.iter().zip(&dated).enumerate() {
+        assert_eq!(v, v_csv, "estimate {i}: rrd {v} vs csv {v_csv}");
+        assert!((*t_ns - (t * 1e9).round() as i64).abs() <= 1, "estimate {i}: time {t_ns} ns vs {t} s");
     }
-    assert_eq!(j, est.len(), "estimates logged after the last step");
+    // The held column of timeseries.csv holds each of them from its release.
+    let est_csv: Vec<Option<f64>> = csv_text_column(&csv, "L1_est_fy");
+    let last_held = est_csv.iter().rev().find_map(|e| *e);
+    assert_eq!(last_held, dated.last().map(|d| d.1), "the last held estimate is the last one");
     // 3D at the default 100 Hz: about a tenth of the 1 kHz steps.
     let poses = r.timed_rows["/world/car"];
     let expect = fy.len() / 10;

@@ -5,7 +5,8 @@
 //!   `world/car` (pose + chassis box), `world/car/wheels/{L1,R1,L2,R2}`
 //!   (steer and spin), `world/car/forces/{wheel}/{truth,estimate}` (arrows),
 //!   `world/trajectory`;
-//! - `tires/{wheel}/{alpha,fz,fx,fy}/{truth,estimate}`, `tires/{wheel}/features/{name}`,
+//! - `tires/{wheel}/{alpha,fz,fx,fy}/{truth,estimate}` (each estimate at the
+//!   instant it describes), `tires/{wheel}/features/{name}` (offsets at theirs),
 //!   `tires/{wheel}/strain/{gauge}` (`--log-strain` only), `car/{speed,yaw_rate,ay,steer}`;
 //! - `verdicts` (text log: summary, verdict, or the error that stopped the run).
 //!
@@ -570,14 +571,15 @@ impl StepObserver for RerunRecorder {
             for (i, v) in [s.alpha.to_degrees(), s.fz, s.fx, s.fy].into_iter().enumerate() {
                 self.truth[k][i].push(t, v);
             }
-            // Only new estimates (the viewer holds them: StepAfter); the held
-            // value at every step would double the file for no information.
+            // Only new estimates (the viewer holds them: StepAfter), each at
+            // the instant it describes, where it is scored against the truth
+            // (it was released up to a station gap later).
             if let Some(e) = &estimates[k]
                 && e.t.to_bits() != self.last_estimate[k].to_bits()
             {
                 self.last_estimate[k] = e.t;
                 for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
-                    self.estimate[k][i].push(t, v);
+                    self.estimate[k][i].push(e.t, v);
                 }
             }
         }
