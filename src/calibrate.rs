@@ -788,7 +788,6 @@ pub fn span_check(
     seed: u64,
     cascade: &Cascade,
 ) -> UnitCorrection {
-    let mf = crate::tire::MagicFormula::new(tire.clone(), Default::default());
     let mut conditions = Vec::new();
     for speed_kmh in [30.0, 55.0, 80.0] {
         for fz in [500.0, 1000.0, 1500.0, 2000.0] {
@@ -806,6 +805,10 @@ pub fn span_check(
     }
     let run = |label: &str| -> Vec<RigRow> {
         let s = RigSettings { seed, unit: label.into(), ..Default::default() };
+        let mf = crate::tire::MagicFormula::new(
+            rig::tire_sample(tire, &sensor.variation, label),
+            Default::default(),
+        );
         conditions
             .iter()
             .enumerate()
@@ -948,6 +951,13 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             dir,
             if axle == 0 { &model.config.tires.front_file } else { &model.config.tires.rear_file }
         );
+        if let Some(s) = rig::tire_sample_scaling(&sensor.variation, "rig") {
+            println!(
+                "The rig's calibration tire is another sample of this tire: LKX ×{:.4}, LKY ×{:.4}, LMUX ×{:.4}, \
+                 LMUY ×{:.4} against the file.\n",
+                s[0], s[1], s[2], s[3]
+            );
+        }
         println!("{}", learned.report);
         if let Some((n, [all, below_peak])) = &off_grid {
             let e = |acc: &[ErrorAccumulator; 4]| {

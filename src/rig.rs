@@ -6,7 +6,7 @@
 //! (2.44 m in the seed) for its curvature to be ignored.
 
 use crate::error::{Error, Result, write_atomic};
-use crate::sensor::{IntelligentTire, SensorConfig, TireGeometry};
+use crate::sensor::{IntelligentTire, SensorConfig, TireGeometry, VariationConfig};
 use crate::tire::{MagicFormula, MfOptions, SlipInput, TireParams};
 use crate::types::{Feature, Features, TireState};
 use rayon::prelude::*;
@@ -229,6 +229,29 @@ pub fn run_condition(
     RigRow { condition: *cond, fx: out.fx, fy: out.fy, mz: out.mz, features, feature_std, passages: count }
 }
 
+/// The tire that carries sensor unit `unit` on the rig. The calibration tire
+/// (`rig`) is another sample of the car's tire type: its slip stiffnesses and
+/// friction scatter around the file's by the variation config, drawn from
+/// `Rng::derive(variation.seed, "tire:rig")`. A car tire (`L1`, …) is the
+/// car's own, as the vehicle runs it.
+pub fn tire_sample(params: &TireParams, variation: &VariationConfig, unit: &str) -> TireParams {
+    let mut p = params.clone();
+    if let Some([lkx, lky, lmux, lmuy]) = tire_sample_scaling(variation, unit) {
+        p.scale_sample(lkx, lky, lmux, lmuy);
+    }
+    p
+}
+
+/// The scaling [LKX, LKY, LMUX, LMUY] of `unit`'s tire sample against the
+/// file (None: the file's own tire).
+pub fn tire_sample_scaling(variation: &VariationConfig, unit: &str) -> Option<[f64; 4]> {
+    (unit == "rig").then(|| {
+        let mut r = crate::rng::Rng::derive(variation.seed, "tire:rig");
+        let (k, mu) = (variation.tire_stiffness_rel, variation.tire_friction_rel);
+        [k, k, mu, mu].map(|rel| 1.0 + r.range(-rel, rel))
+    })
+}
+
 /// Runs every condition of a DOE (in parallel; the result does not depend on
 /// the thread count: each condition has its own noise stream).
 pub fn run_doe(
@@ -238,7 +261,8 @@ pub fn run_doe(
     settings: &RigSettings,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Vec<RigRow> {
-    let tire = MagicFormula::new(tire_params.clone(), MfOptions::default());
+    let tire =
+        MagicFormula::new(tire_sample(tire_params, &sensor.variation, &settings.unit), MfOptions::default());
     doe.conditions()
         .par_iter()
         .enumerate()

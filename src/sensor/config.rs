@@ -203,6 +203,12 @@ pub struct VariationConfig {
     pub lateral_pos_m: f64,
     /// Circumferential gauge position ±[deg]. Default 0.3.
     pub angle_deg: f64,
+    /// The rig's calibration tire is another sample of the car's tire: its
+    /// cornering and longitudinal slip stiffnesses (LKY, LKX) ±rel. Default
+    /// 0.03.
+    pub tire_stiffness_rel: f64,
+    /// Its friction (LMUY, LMUX) ±rel. Default 0.02.
+    pub tire_friction_rel: f64,
 }
 
 impl Default for VariationConfig {
@@ -220,6 +226,8 @@ impl Default for VariationConfig {
             shear_rel: 0.10,
             lateral_pos_m: 0.001,
             angle_deg: 0.3,
+            tire_stiffness_rel: 0.03,
+            tire_friction_rel: 0.02,
         }
     }
 }
@@ -490,6 +498,8 @@ impl SensorConfig {
             (v.offset_rel, "variation.offset_rel"),
             (v.kx_rel, "variation.kx_rel"),
             (v.shear_rel, "variation.shear_rel"),
+            (v.tire_stiffness_rel, "variation.tire_stiffness_rel"),
+            (v.tire_friction_rel, "variation.tire_friction_rel"),
         ] {
             check_nonneg(x, f)?;
             if x >= 0.9 {

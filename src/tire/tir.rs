@@ -799,6 +799,15 @@ impl TireParams {
         self.c.lmuy *= factor;
     }
 
+    /// Scales the slip stiffnesses (LKX, LKY) and friction (LMUX, LMUY): one
+    /// sample of a tire against its type's file.
+    pub fn scale_sample(&mut self, lkx: f64, lky: f64, lmux: f64, lmuy: f64) {
+        self.c.lkx *= lkx;
+        self.c.lky *= lky;
+        self.c.lmux *= lmux;
+        self.c.lmuy *= lmuy;
+    }
+
     /// Switches rolling resistance off (QSY1..QSY8 = 0), for coast-down checks.
     pub fn disable_rolling_resistance(&mut self) {
         let c = &mut self.c;
