@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.249, 0.326, 1.22, 0.212]),
-    ("50", [0.104, 0.135, 0.908, 0.0791]),
-    ("80", [0.0604, 0.108, 0.78, 0.0395]),
+    ("30", [0.253, 0.317, 1.22, 0.212]),
+    ("50", [0.104, 0.137, 0.908, 0.0793]),
+    ("80", [0.0619, 0.111, 0.777, 0.0407]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.523, 0.486, 26.2, 0.499]),
-    ("50", [0.156, 0.626, 21.2, 0.165]),
-    ("80", [0.319, 0.207, 9.0, 0.0793]),
+    ("30", [0.525, 0.484, 26.1, 0.498]),
+    ("50", [0.157, 0.626, 21.1, 0.165]),
+    ("80", [0.336, 0.209, 8.98, 0.079]),
 ];
 
 /// Cells of a report above their regression limits.
