@@ -565,10 +565,9 @@ const DRIFT_TRACKING_MAX_LATERAL: f64 = 0.15;
 
 impl OffsetDriftTracker {
     fn for_cascade(cascade: &Cascade) -> Option<Self> {
-        let is_fy = |b: &&Block| b.def.output == Quantity::Fy;
         let reads_offset =
             |b: &Block| b.def.inputs.iter().any(|s| matches!(s, Source::Feature(f) if f.is_offset()));
-        let drifting = cascade.blocks.iter().position(|b| is_fy(&b) && reads_offset(b))?;
+        let drifting = cascade.blocks.iter().position(|b| b.def.output == Quantity::Fy && reads_offset(b))?;
         let reference = cascade.blocks.iter().rposition(|b| b.def.output == Quantity::Fy)?;
         let r = &cascade.blocks[reference];
         let peaks_only = r.peaks_above_offset && r.def.inputs.iter().all(|s| matches!(s, Source::Feature(_)));
