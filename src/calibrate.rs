@@ -11,7 +11,7 @@ use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
     Architecture, BlockDef, BlockManifest, Cascade, MANIFEST, Manifest, OutputCorrection, Range, Source,
-    UnitCorrection, block_stem, offset_of, prepare,
+    UnitCorrection, block_stem, is_reported, offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -832,25 +832,27 @@ pub fn span_check(
     // Each reported output of the unit onto the calibration tire's at the
     // same conditions (not onto the conditions: the cascade's own error
     // there is the calibration tire's too, and this check is about the unit).
+    // A reported block's output is the cascade's value of its quantity, so
+    // one evaluation per condition serves every block.
     let mut scratch = cascade.scratches();
-    let rows: Vec<(&RigRow, [f64; Feature::COUNT])> = master
+    let estimates: Vec<([f64; 4], [f64; 4])> = master
         .iter()
         .zip(&car)
         .filter(|(m, u)| m.features.iter().chain(&u.features).all(|v| v.is_finite()))
-        .map(|(m, u)| (m, c.features(&u.features)))
+        .map(|(m, u)| {
+            let (reference, _) = cascade.evaluate(&m.features, &mut scratch);
+            let (unit_estimate, _) = cascade.evaluate(&c.features(&u.features), &mut scratch);
+            (unit_estimate, reference)
+        })
         .collect();
-    for (i, def) in cascade.defs().enumerate() {
+    let defs: Vec<BlockDef> = cascade.defs().cloned().collect();
+    for (i, def) in defs.iter().enumerate() {
         let q = def.output as usize;
-        let pairs: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|(m, unit_features)| {
-                let (reference, _) = cascade.evaluate_upto(&m.features, &mut scratch, &[], i + 1);
-                let (unit, _) = cascade.evaluate_upto(unit_features, &mut scratch, &[], i + 1);
-                (unit[q], reference[q])
-            })
-            .collect();
-        let reported = cascade.defs().skip(i + 1).all(|d| d.output != def.output);
-        let fit = if reported && CORRECTED.contains(&def.output) { affine_fit(&pairs) } else { None };
+        let fit = if is_reported(&defs, i) && CORRECTED.contains(&def.output) {
+            affine_fit(&estimates.iter().map(|(u, m)| (u[q], m[q])).collect::<Vec<_>>())
+        } else {
+            None
+        };
         c.blocks.push(fit.unwrap_or(OutputCorrection::IDENTITY));
     }
     c

@@ -155,12 +155,18 @@ impl Architecture {
 /// earlier ones, whose value only the blocks between them read.
 pub fn block_stem(blocks: &[BlockDef], i: usize) -> String {
     let q = blocks[i].output;
-    if blocks[i + 1..].iter().any(|b| b.output == q) {
+    if !is_reported(blocks, i) {
         let stage = blocks[..=i].iter().filter(|b| b.output == q).count();
         format!("{}_stage{stage}", q.name())
     } else {
         q.name().to_string()
     }
+}
+
+/// Whether block `i`'s output is the value the cascade reports: no later
+/// block estimates the same quantity.
+pub fn is_reported(blocks: &[BlockDef], i: usize) -> bool {
+    blocks[i + 1..].iter().all(|b| b.output != blocks[i].output)
 }
 
 /// A closed interval mapped onto [−1, 1] by the seed's Eq. 6.
@@ -255,6 +261,12 @@ impl OutputCorrection {
     pub fn apply(&self, y: f64) -> f64 {
         self.gain * y + self.offset
     }
+
+    /// Block `k`'s output `y` corrected by `corrections[k]` (identity where
+    /// there is none).
+    fn of_block(corrections: &[OutputCorrection], k: usize, y: f64) -> f64 {
+        corrections.get(k).map_or(y, |c| c.apply(y))
+    }
 }
 
 impl UnitCorrection {
@@ -266,7 +278,7 @@ impl UnitCorrection {
     }
     /// The features with the gains applied.
     pub fn features(&self, features: &[f64; Feature::COUNT]) -> [f64; Feature::COUNT] {
-        std::array::from_fn(|i| self.gain[i] * features[i])
+        std::array::from_fn(|i| self.apply(Feature::ALL[i], features[i]))
     }
 }
 
@@ -419,7 +431,7 @@ impl Cascade {
     /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
     /// Fx, Fy) and the quality of the result.
     pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
-        self.evaluate_upto(features, scratch, &[], self.blocks.len())
+        self.evaluate_with(features, scratch, &[], &[], self.blocks.len(), &mut [])
     }
 
     /// [`Self::evaluate`] with a unit's per-block output corrections.
@@ -429,26 +441,15 @@ impl Cascade {
         scratch: &mut [Scratch],
         corrections: &[OutputCorrection],
     ) -> ([f64; 4], Quality) {
-        self.evaluate_upto(features, scratch, corrections, self.blocks.len())
+        self.evaluate_with(features, scratch, corrections, &[], self.blocks.len(), &mut [])
     }
 
     /// Runs the first `blocks` blocks. The reported value of block `i`'s
     /// quantity is its output corrected by `corrections[i]` (identity where
     /// there is none); later blocks read the uncorrected outputs, which are
-    /// what they were learned on.
-    pub fn evaluate_upto(
-        &self,
-        features: &[f64; Feature::COUNT],
-        scratch: &mut [Scratch],
-        corrections: &[OutputCorrection],
-        blocks: usize,
-    ) -> ([f64; 4], Quality) {
-        self.evaluate_with(features, scratch, corrections, &[], blocks, &mut [])
-    }
-
-    /// [`Self::evaluate_upto`], adding `shifts[i]` to block `i`'s output
-    /// before the later blocks read it, and writing each block's (shifted)
-    /// output to `outputs[i]` where there is room.
+    /// what they were learned on. `shifts[i]` is added to block `i`'s output
+    /// before the later blocks read it, and each block's (shifted) output is
+    /// written to `outputs[i]` where there is room.
     pub fn evaluate_with(
         &self,
         features: &[f64; Feature::COUNT],
@@ -491,7 +492,7 @@ impl Cascade {
                 *o = y;
             }
             est[b.def.output as usize] = y;
-            reported[b.def.output as usize] = corrections.get(k).map_or(y, |c| c.apply(y));
+            reported[b.def.output as usize] = OutputCorrection::of_block(corrections, k, y);
         }
         (reported, quality)
     }
@@ -583,8 +584,8 @@ impl OffsetDriftTracker {
     /// Takes the block outputs of an estimate at `instant` and the unit's
     /// span-check corrections (the reference is the Fy as reported).
     fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection]) {
-        let reported = |k: usize| corrections.get(k).map_or(outputs[k], |c| c.apply(outputs[k]));
-        let (raw, reference) = (outputs[self.drifting] + self.error, reported(self.reference));
+        let raw = outputs[self.drifting] + self.error;
+        let reference = OutputCorrection::of_block(corrections, self.reference, outputs[self.reference]);
         if !(raw.is_finite() && reference.is_finite()) {
             return;
         }
