@@ -15,6 +15,7 @@
 use crate::error::{Error, Result};
 use crate::estimator::baseline::PacejkaFit;
 use crate::estimator::cascade::WheelEstimator;
+use crate::estimator::nowcast::Nowcast;
 use crate::maneuver::{CarObservation, ManeuverRun, SisRun, VehicleInfo};
 use crate::metrics::ErrorAccumulator;
 use crate::scenario::Scenario;
@@ -23,12 +24,13 @@ use crate::types::{Estimate, Features, Quantity, TireState, Wheel};
 use crate::vehicle::{CarState, Controls, Vehicle};
 use serde::Serialize;
 
-/// Per wheel and quantity: the held estimate against the 1 kHz truth, and
-/// each estimate against the truth at its own instant (the one its features
-/// describe).
+/// Per wheel and quantity: the held estimate and the now-cast against the
+/// 1 kHz truth, and each estimate against the truth at its own instant (the
+/// one its features describe).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct WheelScores {
     pub held: [ErrorAccumulator; 4],
+    pub nowcast: [ErrorAccumulator; 4],
     pub passage: [ErrorAccumulator; 4],
     /// The Pacejka-fit baseline for Fy, fed the true α and Fz (1 kHz).
     pub baseline_fy: ErrorAccumulator,
@@ -124,7 +126,8 @@ pub trait StepObserver {
         car: &CarState,
         controls: &Controls,
         tires: &[TireState; 4],
-        estimates: &[Option<Estimate>; 4],
+        held: &[Option<Estimate>; 4],
+        nowcast: &[Option<Estimate>; 4],
     );
     fn features(&mut self, _features: &Features) {}
     /// An estimate, dated at the instant its features describe, released
@@ -352,7 +355,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     }
 
     let mut scores: [WheelScores; 4] = Default::default();
-    let mut held: [Option<Estimate>; 4] = [None; 4];
+    let mut nowcasts: [Nowcast; 4] = Default::default();
     let mut features: Vec<Features> = Vec::with_capacity(16);
     let mut trace = options.trace_every.map(|_| Trace::default());
     let mut summary = RunSummary {
@@ -432,14 +435,15 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                             scores[k].baseline_fy_passage.push(truth.fy, baseline_fy(b, *wheel, &truth));
                         }
                     }
-                    held[k] = Some(e);
+                    nowcasts[k].push(&e);
                 }
             }
             let truth = &after[k];
             if state.t >= s.settings.warmup {
-                if let Some(e) = &held[k] {
+                if let (Some(e), Some(now)) = (nowcasts[k].held(), nowcasts[k].at(truth.t)) {
                     for q in Quantity::ALL {
                         scores[k].held[q as usize].push(q.of_state(truth), q.of_estimate(e));
+                        scores[k].nowcast[q as usize].push(q.of_state(truth), q.of_estimate(&now));
                     }
                 }
                 if let Some(b) = &baselines[k] {
@@ -454,7 +458,9 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         summary.min_speed_kmh = summary.min_speed_kmh.min(v_kmh);
 
         if let Some(obs) = options.observer.as_deref_mut() {
-            obs.step(&state, &controls, &after, &held);
+            let held = nowcasts.each_ref().map(|n| n.held().copied());
+            let now = nowcasts.each_ref().map(|n| n.at(state.t));
+            obs.step(&state, &controls, &after, &held, &now);
         }
         if let (Some(tr), Some(every)) = (trace.as_mut(), options.trace_every)
             && step_index.is_multiple_of(every)

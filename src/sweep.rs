@@ -85,6 +85,8 @@ pub struct WheelScoresRecord {
     /// Passage-instant accumulators per quantity (α, Fz, Fx, Fy).
     pub passage: [ErrorAccumulator; 4],
     pub held: [ErrorAccumulator; 4],
+    #[serde(default)]
+    pub nowcast: [ErrorAccumulator; 4],
     pub baseline_fy_passage: ErrorAccumulator,
     pub baseline_fy_held: ErrorAccumulator,
     pub estimates: u64,
@@ -104,6 +106,7 @@ pub fn record_of(index: usize, r: &RunResult) -> RunRecord {
                     wheel: w,
                     passage: s.passage,
                     held: s.held,
+                    nowcast: s.nowcast,
                     baseline_fy_passage: s.baseline_fy_passage,
                     baseline_fy_held: s.baseline_fy,
                     estimates: s.estimates,
@@ -125,6 +128,9 @@ pub struct SweepReport {
     pub table1: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
     /// The same, held estimate against the 1 kHz truth.
     pub table1_held: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    /// The same, now-cast (extrapolated) estimate against the 1 kHz truth.
+    #[serde(default)]
+    pub table1_nowcast: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
     /// table3[speed][wheel]{fuzzy, pacejka}.
     pub table3: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
     pub gates: Vec<GateResult>,
@@ -146,45 +152,59 @@ pub fn speed_key(v: f64) -> String {
     if v.fract() == 0.0 { format!("{}", v as i64) } else { format!("{v}") }
 }
 
-/// Per speed: (speed, passage and held accumulators per wheel × quantity,
-/// baseline Fy per wheel).
-type SpeedCell = (f64, [[ErrorAccumulator; 4]; 4], [[ErrorAccumulator; 4]; 4], [ErrorAccumulator; 4]);
+/// One speed's accumulators over its runs, per wheel (× quantity).
+#[derive(Default)]
+struct SpeedCell {
+    passage: [[ErrorAccumulator; 4]; 4],
+    held: [[ErrorAccumulator; 4]; 4],
+    nowcast: [[ErrorAccumulator; 4]; 4],
+    baseline_fy: [ErrorAccumulator; 4],
+}
+
+type Table = BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>;
+
+/// Table 1 layout [wheel][quantity] of one speed's accumulators.
+fn cells_of(acc: &[[ErrorAccumulator; 4]; 4]) -> BTreeMap<String, BTreeMap<String, f64>> {
+    Wheel::ALL
+        .iter()
+        .map(|w| {
+            let cells = Quantity::ALL
+                .iter()
+                .map(|&q| (q.name().to_string(), acc[w.index()][q as usize].normalized_error()))
+                .collect();
+            (w.name().to_string(), cells)
+        })
+        .collect()
+}
 
 /// Builds the tables from run records (also used to merge shards).
 pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> SweepReport {
     runs.sort_by_key(|r| r.index);
     let mut per_speed: BTreeMap<String, SpeedCell> = BTreeMap::new();
     for r in &runs {
-        let e = per_speed.entry(speed_key(r.speed_kmh)).or_insert((
-            r.speed_kmh,
-            Default::default(),
-            Default::default(),
-            Default::default(),
-        ));
+        let e = per_speed.entry(speed_key(r.speed_kmh)).or_default();
         for s in &r.scores {
             let w = s.wheel.index();
             for q in 0..4 {
-                e.1[w][q].merge(&s.passage[q]);
-                e.2[w][q].merge(&s.held[q]);
+                e.passage[w][q].merge(&s.passage[q]);
+                e.held[w][q].merge(&s.held[q]);
+                e.nowcast[w][q].merge(&s.nowcast[q]);
             }
-            e.3[w].merge(&s.baseline_fy_passage);
+            e.baseline_fy[w].merge(&s.baseline_fy_passage);
         }
     }
-    let mut table1 = BTreeMap::new();
+    let mut table1: Table = BTreeMap::new();
     let mut table1_held = BTreeMap::new();
+    let mut table1_nowcast = BTreeMap::new();
     let mut table3 = BTreeMap::new();
     let mut gates = Vec::new();
-    for (key, (_, passage, held, base)) in &per_speed {
-        let mut t1 = BTreeMap::new();
-        let mut t1h = BTreeMap::new();
+    for (key, cell) in &per_speed {
+        let t1 = cells_of(&cell.passage);
         let mut t3 = BTreeMap::new();
         for w in Wheel::ALL {
-            let mut cells = BTreeMap::new();
-            let mut cells_h = BTreeMap::new();
+            let cells = &t1[w.name()];
             for q in Quantity::ALL {
-                let v = passage[w.index()][q as usize].normalized_error();
-                cells.insert(q.name().to_string(), v);
-                cells_h.insert(q.name().to_string(), held[w.index()][q as usize].normalized_error());
+                let v = cells[q.name()];
                 let limit = GATES[q as usize];
                 gates.push(GateResult {
                     speed_kmh: key.clone(),
@@ -196,7 +216,7 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
                 });
             }
             let fuzzy = cells[Quantity::Fy.name()];
-            let pacejka = base[w.index()].normalized_error();
+            let pacejka = cell.baseline_fy[w.index()].normalized_error();
             gates.push(GateResult {
                 speed_kmh: key.clone(),
                 wheel: w.name().into(),
@@ -209,11 +229,10 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
                 w.name().to_string(),
                 BTreeMap::from([("fuzzy".to_string(), fuzzy), ("pacejka".to_string(), pacejka)]),
             );
-            t1.insert(w.name().to_string(), cells);
-            t1h.insert(w.name().to_string(), cells_h);
         }
         table1.insert(key.clone(), t1);
-        table1_held.insert(key.clone(), t1h);
+        table1_held.insert(key.clone(), cells_of(&cell.held));
+        table1_nowcast.insert(key.clone(), cells_of(&cell.nowcast));
         table3.insert(key.clone(), t3);
     }
     let gates_passed = !gates.is_empty() && gates.iter().all(|g| g.passed);
@@ -223,6 +242,7 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
         estimator: String::new(),
         table1,
         table1_held,
+        table1_nowcast,
         table3,
         gates,
         gates_passed,
@@ -384,21 +404,32 @@ pub fn to_markdown(r: &SweepReport) -> String {
             let _ = writeln!(s, "{row}");
         }
     }
-    let _ = writeln!(s, "\nHeld (zero-order) estimate against the 1 kHz truth:\n");
-    let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
-    let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
-    for (speed, wheels) in &r.table1_held {
-        for w in Wheel::ALL {
-            let cells = &wheels[w.name()];
-            let _ = writeln!(
-                s,
-                "| {speed} | {} | {} | {} | {} | {} |",
-                w.name(),
-                cell(cells["alpha"]),
-                cell(cells["fz"]),
-                cell(cells["fx"]),
-                cell(cells["fy"])
-            );
+    for (title, table) in [
+        ("Held (zero-order) estimate against the 1 kHz truth", &r.table1_held),
+        (
+            "Now-cast (the newest α, Fz, Fy extrapolated for at most 80 ms; Fx held) against the 1 kHz truth",
+            &r.table1_nowcast,
+        ),
+    ] {
+        if table.is_empty() {
+            continue;
+        }
+        let _ = writeln!(s, "\n{title}:\n");
+        let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
+        let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
+        for (speed, wheels) in table {
+            for w in Wheel::ALL {
+                let cells = &wheels[w.name()];
+                let _ = writeln!(
+                    s,
+                    "| {speed} | {} | {} | {} | {} | {} |",
+                    w.name(),
+                    cell(cells["alpha"]),
+                    cell(cells["fz"]),
+                    cell(cells["fx"]),
+                    cell(cells["fy"])
+                );
+            }
         }
     }
     let _ = writeln!(s, "\n## Table 3 — Fy normalized error: fuzzy vs. Pacejka fit (ours / seed)\n");

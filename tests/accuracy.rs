@@ -95,6 +95,30 @@ fn seed_daq_sweep_holds_its_regression_gates() {
     assert!(bad.is_empty(), "worse than before:\n{}", bad.join("\n"));
 }
 
+/// The now-cast (the newest α, Fz, Fy extrapolated over the release
+/// latency) is the real-time output: it must beat holding the estimate.
+#[test]
+fn the_nowcast_beats_the_held_estimate() {
+    let r = default_sweep();
+    let mut worse = Vec::new();
+    for (speed, wheels) in &r.table1_held {
+        for (wheel, held) in wheels {
+            let now = &r.table1_nowcast[speed][wheel];
+            for q in ["alpha", "fz", "fy"] {
+                if now[q].is_nan() || now[q] >= held[q] {
+                    worse.push(format!(
+                        "{speed} km/h {wheel} {q}: now-cast {:.3}, held {:.3}",
+                        now[q], held[q]
+                    ));
+                }
+            }
+            // Fx is held by the now-cast.
+            assert_eq!(now["fx"].to_bits(), held["fx"].to_bits(), "{speed} km/h {wheel} fx");
+        }
+    }
+    assert!(worse.is_empty(), "the now-cast is worse than holding:\n{}", worse.join("\n"));
+}
+
 #[test]
 fn every_run_is_clean() {
     for run in &default_sweep().runs {

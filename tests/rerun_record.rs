@@ -41,6 +41,9 @@ fn rrd_layout_and_values_match_the_csv() {
                 expected.push(format!("/tires/{w}/{q}/{k}"));
             }
         }
+        for q in ["alpha", "fz", "fx", "fy"] {
+            expected.push(format!("/tires/{w}/{q}/nowcast"));
+        }
         expected.push(format!("/tires/{w}/features/eps_x"));
     }
     for c in ["speed", "yaw_rate", "ay", "steer"] {
@@ -92,6 +95,11 @@ fn rrd_layout_and_values_match_the_csv() {
     let est_csv: Vec<Option<f64>> = csv_text_column(&csv, "L1_est_fy");
     let last_held = est_csv.iter().rev().find_map(|e| *e);
     assert_eq!(last_held, dated.last().map(|d| d.1), "the last held estimate is the last one");
+    // The now-cast: every step from the first estimate on, as in the CSV.
+    let now = &r.scalars["/tires/L1/fy/nowcast"];
+    let now_csv: Vec<f64> = csv_text_column(&csv, "L1_now_fy").into_iter().flatten().collect();
+    assert!(now.len() > 1000, "only {} now-cast samples", now.len());
+    assert_eq!(now.iter().map(|(_, v)| *v).collect::<Vec<_>>(), now_csv, "now-cast differs from the CSV");
     // 3D at the default 100 Hz: about a tenth of the 1 kHz steps.
     let poses = r.timed_rows["/world/car"];
     let expect = fy.len() / 10;
@@ -164,10 +172,11 @@ impl cosim::StepObserver for Forward<'_> {
         c: &itire::vehicle::Controls,
         t: &[itire::types::TireState; 4],
         e: &[Option<itire::types::Estimate>; 4],
+        n: &[Option<itire::types::Estimate>; 4],
     ) {
         if self.1 > 0 {
             self.1 -= 1;
-            self.0.step(car, c, t, e);
+            self.0.step(car, c, t, e, n);
         }
     }
 }

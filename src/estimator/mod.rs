@@ -7,3 +7,4 @@ pub mod cascade;
 pub mod cli;
 pub mod fuzzy;
 pub mod learn;
+pub mod nowcast;

@@ -1,6 +1,6 @@
 //! CSV time series of one run: `timeseries.csv` (one row per step: car
-//! state, driver inputs, and per wheel the full `TireState` and the held
-//! estimate), `features.csv` (one row per passage) and `estimates.csv` (one
+//! state, driver inputs, and per wheel the full `TireState`, the held
+//! estimate and the now-cast), `features.csv` (one row per passage) and `estimates.csv` (one
 //! row per estimate: its instant, when it was released, the estimate and the
 //! truth at its instant). Written to temp files
 //! and renamed when the run ends, so a failed run leaves no partial file.
@@ -79,8 +79,10 @@ impl CsvRecorder {
             for c in TIRE_COLUMNS {
                 let _ = write!(header, ",{w}_{c}");
             }
-            for c in ["alpha", "fz", "fx", "fy"] {
-                let _ = write!(header, ",{w}_est_{c}");
+            for kind in ["est", "now"] {
+                for c in ["alpha", "fz", "fx", "fy"] {
+                    let _ = write!(header, ",{w}_{kind}_{c}");
+                }
             }
         }
         writeln!(series, "{header}")?;
@@ -138,7 +140,8 @@ impl StepObserver for CsvRecorder {
         car: &CarState,
         controls: &Controls,
         tires: &[TireState; 4],
-        estimates: &[Option<Estimate>; 4],
+        held: &[Option<Estimate>; 4],
+        nowcast: &[Option<Estimate>; 4],
     ) {
         let l = &mut self.line;
         l.clear();
@@ -162,15 +165,17 @@ impl StepObserver for CsvRecorder {
             controls.throttle,
             controls.brake
         );
-        for (s, e) in tires.iter().zip(estimates) {
+        for (k, s) in tires.iter().enumerate() {
             for v in tire_values(s) {
                 let _ = write!(l, ",{v}");
             }
-            match e {
-                Some(e) => {
-                    let _ = write!(l, ",{},{},{},{}", e.alpha, e.fz, e.fx, e.fy);
+            for e in [&held[k], &nowcast[k]] {
+                match e {
+                    Some(e) => {
+                        let _ = write!(l, ",{},{},{},{}", e.alpha, e.fz, e.fx, e.fy);
+                    }
+                    None => l.push_str(",,,,"),
                 }
-                None => l.push_str(",,,,"),
             }
         }
         l.push('\n');

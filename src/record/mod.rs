@@ -59,9 +59,10 @@ impl cosim::StepObserver for Fanout<'_> {
         car: &crate::vehicle::CarState,
         controls: &crate::vehicle::Controls,
         tires: &[crate::types::TireState; 4],
-        estimates: &[Option<crate::types::Estimate>; 4],
+        held: &[Option<crate::types::Estimate>; 4],
+        nowcast: &[Option<crate::types::Estimate>; 4],
     ) {
-        self.0.iter_mut().for_each(|o| o.step(car, controls, tires, estimates));
+        self.0.iter_mut().for_each(|o| o.step(car, controls, tires, held, nowcast));
     }
     fn features(&mut self, f: &crate::types::Features) {
         self.0.iter_mut().for_each(|o| o.features(f));

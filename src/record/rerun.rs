@@ -55,6 +55,7 @@ impl RerunOptions {
 const TIMELINE: &str = "sim_time";
 const TRUTH_COLOR: [u8; 3] = [46, 160, 67];
 const ESTIMATE_COLOR: [u8; 3] = [240, 120, 20];
+const NOWCAST_COLOR: [u8; 3] = [150, 90, 200];
 /// Force arrows: metres per newton (a 1.5 kN wheel load is a 0.5 m arrow).
 const FORCE_SCALE: f64 = 1.0 / 3000.0;
 const QUANTITIES: [(&str, &str, &str); 4] =
@@ -183,6 +184,7 @@ pub struct RerunRecorder {
     gauge_names: Vec<String>,
     truth: [[Series; 4]; 4],
     estimate: [[Series; 4]; 4],
+    nowcast: [[Series; 4]; 4],
     car: [Series; 4],
     features: [[Series; Feature::COUNT]; 4],
     strain: [Vec<Series>; 4],
@@ -245,6 +247,7 @@ impl RerunRecorder {
             gauge_names: Vec::new(),
             truth: Default::default(),
             estimate: Default::default(),
+            nowcast: Default::default(),
             car: Default::default(),
             features: Default::default(),
             strain: Default::default(),
@@ -337,9 +340,11 @@ impl RerunRecorder {
                 )?;
             }
             for (q, sym, unit) in QUANTITIES {
-                for (kind, color) in [("truth", TRUTH_COLOR), ("estimate", ESTIMATE_COLOR)] {
+                for (kind, color) in
+                    [("truth", TRUTH_COLOR), ("estimate", ESTIMATE_COLOR), ("nowcast", NOWCAST_COLOR)]
+                {
                     // The estimate is logged once per new value and held: a staircase.
-                    let mode = if kind == "truth" {
+                    let mode = if kind != "estimate" {
                         rerun::components::InterpolationMode::Linear
                     } else {
                         rerun::components::InterpolationMode::StepAfter
@@ -415,6 +420,7 @@ impl RerunRecorder {
             for (i, (q, _, _)) in QUANTITIES.iter().enumerate() {
                 scalars(&format!("tires/{w}/{q}/truth"), &mut self.truth[k][i])?;
                 scalars(&format!("tires/{w}/{q}/estimate"), &mut self.estimate[k][i])?;
+                scalars(&format!("tires/{w}/{q}/nowcast"), &mut self.nowcast[k][i])?;
             }
             for f in Feature::ALL {
                 scalars(&format!("tires/{w}/features/{}", f.name()), &mut self.features[k][f.index()])?;
@@ -563,6 +569,7 @@ impl StepObserver for RerunRecorder {
         _controls: &Controls,
         tires: &[TireState; 4],
         estimates: &[Option<Estimate>; 4],
+        nowcast: &[Option<Estimate>; 4],
     ) {
         let t = car.t;
         self.last_t = t;
@@ -580,6 +587,11 @@ impl StepObserver for RerunRecorder {
                 self.last_estimate[k] = e.t;
                 for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
                     self.estimate[k][i].push(e.t, v);
+                }
+            }
+            if let Some(e) = &nowcast[k] {
+                for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
+                    self.nowcast[k][i].push(t, v);
                 }
             }
         }
