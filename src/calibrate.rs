@@ -10,8 +10,8 @@
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
-    Architecture, BlockDef, BlockManifest, Cascade, MANIFEST, Manifest, OutputCorrection, Range, Source,
-    UnitCorrection, block_stem, is_reported, offset_of, prepare,
+    Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, Manifest, OutputCorrection, Range,
+    Source, UnitCorrection, block_stem, is_reported, offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -791,7 +791,9 @@ pub fn span_check(
     let mut conditions = Vec::new();
     for speed_kmh in [30.0, 55.0, 80.0] {
         for fz in [500.0, 1000.0, 1500.0, 2000.0] {
-            for (alpha_deg, kappa) in [(-2.0, 0.0), (0.0, 0.0), (2.0, 0.0), (0.0, -0.02), (0.0, 0.02)] {
+            for (alpha_deg, kappa) in
+                [(-2.0, 0.0), (-0.5, 0.0), (0.0, 0.0), (0.5, 0.0), (2.0, 0.0), (0.0, -0.02), (0.0, 0.02)]
+            {
                 conditions.push(RigCondition {
                     pressure_bar,
                     fz,
@@ -855,7 +857,40 @@ pub fn span_check(
         };
         c.blocks.push(fit.unwrap_or(OutputCorrection::IDENTITY));
     }
+    if let Some(d) = cascade.drift_blocks() {
+        c.drift_zero = drift_zero(cascade, &c, d, &car);
+    }
     c
+}
+
+/// The unit's straight-running (α = 0, κ = 0) difference of its offsets' Fy
+/// and its reported Fy on the rig, where nothing has drifted: what the drift
+/// tracker must hold it to.
+fn drift_zero(cascade: &Cascade, c: &UnitCorrection, d: DriftBlocks, car: &[RigRow]) -> f64 {
+    let mut scratch = cascade.scratches();
+    let mut outputs = vec![f64::NAN; cascade.defs().count()];
+    let mut n = 0usize;
+    let mut sum = 0.0;
+    for u in car.iter().filter(|u| u.condition.alpha_deg == 0.0 && u.condition.kappa == 0.0) {
+        if !u.features.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        cascade.evaluate_with(
+            &c.features(&u.features),
+            &mut scratch,
+            &c.blocks,
+            &[],
+            outputs.len(),
+            &mut outputs,
+        );
+        let reference = OutputCorrection::of_block(&c.blocks, d.reference, outputs[d.reference]);
+        let v = outputs[d.drifting] - reference;
+        if v.is_finite() {
+            sum += v;
+            n += 1;
+        }
+    }
+    if n > 0 { sum / n as f64 } else { 0.0 }
 }
 
 /// The quantities whose reported value the span check corrects. Not α: in

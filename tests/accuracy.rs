@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.253, 0.317, 1.22, 0.212]),
-    ("50", [0.104, 0.137, 0.908, 0.0793]),
-    ("80", [0.0619, 0.111, 0.777, 0.0407]),
+    ("30", [0.256, 0.309, 1.22, 0.212]),
+    ("50", [0.107, 0.136, 0.907, 0.0793]),
+    ("80", [0.0677, 0.0965, 0.777, 0.0409]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.525, 0.484, 26.1, 0.498]),
-    ("50", [0.157, 0.626, 21.1, 0.165]),
-    ("80", [0.336, 0.209, 8.98, 0.079]),
+    ("30", [0.524, 0.463, 26.5, 0.491]),
+    ("50", [0.158, 0.627, 21.2, 0.154]),
+    ("80", [0.333, 0.205, 8.97, 0.0753]),
 ];
 
 /// Cells of a report above their regression limits.

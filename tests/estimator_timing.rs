@@ -160,3 +160,43 @@ fn the_offsets_drift_is_tracked_out_of_alpha() {
     eprintln!("α error {tracked:.2e} rad with tracking, {untracked:.2e} rad without");
     assert!(tracked < 0.2 * untracked, "α error {tracked} rad with tracking, {untracked} rad without");
 }
+
+#[test]
+fn without_drift_the_tracker_leaves_alpha_alone() {
+    // Straight running without drift: the tracker must hold the unit's
+    // offsets' Fy at the difference the span check measured on the rig
+    // (`drift_zero`), so α stays the cascade's own; pulled onto the peaks'
+    // Fy instead (zero 0), α takes on the peaks' Fy error.
+    let cascade = cascade();
+    let unit = cascade.unit_correction("L1");
+    assert!(unit.drift_zero.abs() > 0.5, "the span check should measure a zero: {} N", unit.drift_zero);
+    let run = |correction: itire::estimator::cascade::UnitCorrection| {
+        let mut est = WheelEstimator::new(Arc::clone(&cascade), Wheel::L1).with_unit_correction(correction);
+        let mut last = None;
+        let mut t1 = 0.1;
+        while t1 < 6.0 {
+            for f in [passage(1, t1, LAG, 1.0), passage(0, t1 + GAP, LAG, 1.0)] {
+                if let Some(e) = est.consume(&f) {
+                    last = Some(e);
+                }
+            }
+            t1 += REV;
+        }
+        last.expect("estimates").alpha
+    };
+    let mut scratch = cascade.scratches();
+    let clean = cascade.evaluate_corrected(&unit.features(&STRAIGHT), &mut scratch, &unit.blocks).0[0];
+    let with_zero = (run(unit.clone()) - clean).abs();
+    let mut no_zero = unit.clone();
+    no_zero.drift_zero = 0.0;
+    let without_zero = (run(no_zero) - clean).abs();
+    eprintln!("α moved {with_zero:.2e} rad with the unit's zero, {without_zero:.2e} rad without");
+    // The zero is the mean over the span check's 12 straight-running
+    // conditions, whose own differences scatter by about ±10 N (both blocks'
+    // rig errors), so at any one condition it takes out part of the pull:
+    // 43 % here when it was set.
+    assert!(
+        with_zero < 0.75 * without_zero,
+        "α moved {with_zero} rad with the zero, {without_zero} rad without"
+    );
+}

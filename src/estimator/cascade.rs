@@ -247,6 +247,12 @@ pub struct UnitCorrection {
     /// of its output where that is reported (none: identity).
     #[serde(default)]
     pub blocks: Vec<OutputCorrection>,
+    /// The drift tracker's zero [N]: on the rig (where nothing has drifted)
+    /// in straight running, the unit's offsets' Fy minus its reported peaks'
+    /// Fy. Without it the tracker pulls the offsets' Fy onto the peaks' Fy
+    /// error, and α with it.
+    #[serde(default)]
+    pub drift_zero: f64,
 }
 
 /// y = gain · ŷ + offset.
@@ -264,14 +270,14 @@ impl OutputCorrection {
 
     /// Block `k`'s output `y` corrected by `corrections[k]` (identity where
     /// there is none).
-    fn of_block(corrections: &[OutputCorrection], k: usize, y: f64) -> f64 {
+    pub(crate) fn of_block(corrections: &[OutputCorrection], k: usize, y: f64) -> f64 {
         corrections.get(k).map_or(y, |c| c.apply(y))
     }
 }
 
 impl UnitCorrection {
     pub fn identity(unit: &str) -> Self {
-        Self { unit: unit.into(), gain: [1.0; Feature::COUNT], blocks: Vec::new() }
+        Self { unit: unit.into(), gain: [1.0; Feature::COUNT], blocks: Vec::new(), drift_zero: 0.0 }
     }
     pub fn apply(&self, f: Feature, value: f64) -> f64 {
         self.gain[f.index()] * value
@@ -540,16 +546,24 @@ const LIVE_REVOLUTIONS: f64 = 1.5;
 /// the next, the peaks' freedom from drift over seconds.
 #[derive(Debug, Clone)]
 struct OffsetDriftTracker {
-    /// The first Fy block that reads an offset, the reported Fy block when
-    /// it reads only peaks above their offsets, and the last Fz block before
-    /// it.
-    drifting: usize,
-    reference: usize,
-    fz_block: usize,
+    blocks: DriftBlocks,
+    /// The unit's `drift_zero`.
+    zero: f64,
     /// Current estimate of the drifting block's error [N], and the instant
     /// it was last updated.
     error: f64,
     last_instant: f64,
+}
+
+/// The blocks the drift tracker compares.
+#[derive(Debug, Clone, Copy)]
+pub struct DriftBlocks {
+    /// The first Fy block that reads an offset.
+    pub drifting: usize,
+    /// The reported Fy block, when it reads only peaks above their offsets.
+    pub reference: usize,
+    /// The last Fz block before the reference.
+    pub fz_block: usize,
 }
 
 /// Averaging time of the offsets' drift [s]. The gauges drift as a random
@@ -564,34 +578,42 @@ const DRIFT_TIME_CONSTANT_S: f64 = 1.0;
 /// the 80 km/h α got worse (worst cell 0.057 → 0.14 at 2 s).
 const DRIFT_TRACKING_MAX_LATERAL: f64 = 0.15;
 
-impl OffsetDriftTracker {
-    fn for_cascade(cascade: &Cascade) -> Option<Self> {
+impl Cascade {
+    /// The blocks a drift tracker compares, when the cascade has them.
+    pub fn drift_blocks(&self) -> Option<DriftBlocks> {
         let reads_offset =
             |b: &Block| b.def.inputs.iter().any(|s| matches!(s, Source::Feature(f) if f.is_offset()));
-        let drifting = cascade.blocks.iter().position(|b| b.def.output == Quantity::Fy && reads_offset(b))?;
-        let reference = cascade.blocks.iter().rposition(|b| b.def.output == Quantity::Fy)?;
-        let r = &cascade.blocks[reference];
+        let drifting = self.blocks.iter().position(|b| b.def.output == Quantity::Fy && reads_offset(b))?;
+        let reference = self.blocks.iter().rposition(|b| b.def.output == Quantity::Fy)?;
+        let r = &self.blocks[reference];
         let peaks_only = r.peaks_above_offset && r.def.inputs.iter().all(|s| matches!(s, Source::Feature(_)));
-        (reference > drifting && !reads_offset(r) && peaks_only).then_some(OffsetDriftTracker {
+        let fz_block = self.blocks[..reference].iter().rposition(|b| b.def.output == Quantity::Fz)?;
+        (reference > drifting && !reads_offset(r) && peaks_only).then_some(DriftBlocks {
             drifting,
             reference,
-            fz_block: cascade.blocks[..reference].iter().rposition(|b| b.def.output == Quantity::Fz)?,
-            error: 0.0,
-            last_instant: f64::NAN,
+            fz_block,
         })
+    }
+}
+
+impl OffsetDriftTracker {
+    fn for_cascade(cascade: &Cascade, zero: f64) -> Option<Self> {
+        let blocks = cascade.drift_blocks()?;
+        Some(OffsetDriftTracker { blocks, zero, error: 0.0, last_instant: f64::NAN })
     }
 
     /// Takes the block outputs of an estimate at `instant` and the unit's
     /// span-check corrections (the reference is the Fy as reported).
     fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection]) {
-        let raw = outputs[self.drifting] + self.error;
-        let reference = OutputCorrection::of_block(corrections, self.reference, outputs[self.reference]);
+        let b = self.blocks;
+        let raw = outputs[b.drifting] + self.error;
+        let reference = OutputCorrection::of_block(corrections, b.reference, outputs[b.reference]);
         if !(raw.is_finite() && reference.is_finite()) {
             return;
         }
         // Only near straight running: in a maneuver the two Fy differ by
         // their calibration errors, which are not drift.
-        if reference.abs() > DRIFT_TRACKING_MAX_LATERAL * outputs[self.fz_block].abs() {
+        if reference.abs() > DRIFT_TRACKING_MAX_LATERAL * outputs[b.fz_block].abs() {
             self.last_instant = instant;
             return;
         }
@@ -601,7 +623,7 @@ impl OffsetDriftTracker {
             return;
         }
         let w = 1.0 - (-dt / DRIFT_TIME_CONSTANT_S).exp();
-        self.error += w * ((raw - reference) - self.error);
+        self.error += w * ((raw - reference - self.zero) - self.error);
     }
 }
 
@@ -635,7 +657,7 @@ impl WheelEstimator {
         let correction = cascade.unit_correction(wheel.name());
         let scratch = cascade.scratches();
         let n_blocks = cascade.blocks.len();
-        let drift = OffsetDriftTracker::for_cascade(&cascade);
+        let drift = OffsetDriftTracker::for_cascade(&cascade, correction.drift_zero);
         Self {
             cascade,
             wheel,
@@ -649,6 +671,13 @@ impl WheelEstimator {
             scratch,
             shuffle: None,
         }
+    }
+
+    /// The estimator with another span-check correction (tests, studies).
+    pub fn with_unit_correction(mut self, correction: UnitCorrection) -> Self {
+        self.drift = OffsetDriftTracker::for_cascade(&self.cascade, correction.drift_zero);
+        self.correction = correction;
+        self
     }
 
     /// A deliberately degraded estimator: features reach the wrong inputs.
@@ -706,7 +735,7 @@ impl WheelEstimator {
             None => aligned,
         };
         if let Some(d) = &self.drift {
-            self.shifts[d.drifting] = -d.error;
+            self.shifts[d.blocks.drifting] = -d.error;
         }
         let (e, mut quality) = self.cascade.evaluate_with(
             &input,
