@@ -134,7 +134,16 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         for m in ["dlc", "lc", "swd"] {
             let s = Scenario::load(&default_vehicle_path(), &maneuver_path(m), Some(80.0), 1, None)?;
             let mut duration = 0.0;
-            let (t, r) = best_of(a.repeat, || cosim::run(&s, RunOptions::default()));
+            // The SWD's SIS (vehicle only, both directions) characterizes the
+            // vehicle; timed apart so the run's own factor is comparable.
+            let sis = if m == "swd" {
+                let (t_sis, amplitude) = best_of(a.repeat, || cosim::sis_amplitude(&s));
+                Some((t_sis, amplitude?))
+            } else {
+                None
+            };
+            let options = || RunOptions { sis_amplitude: sis.map(|(_, a)| a), ..Default::default() };
+            let (t, r) = best_of(a.repeat, || cosim::run(&s, options()));
             if let Ok(r) = &r {
                 duration = r.summary.duration_s;
             }
@@ -145,6 +154,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 "  {m} 80 km/h: {duration:.2} s simulated in {:.0} ms → {rtf:.0}× real time ({ratio:.1}× the vehicle alone)",
                 t * 1e3
             );
+            if let Some((t_sis, _)) = sis {
+                println!(
+                    "    before it, once per vehicle: the SIS that sets its amplitude (vehicle only, both directions) {:.0} ms",
+                    t_sis * 1e3
+                );
+            }
         }
     }
     if want("sweep") {

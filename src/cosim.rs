@@ -149,6 +149,10 @@ pub struct RunOptions<'a> {
     pub progress_tick: Option<&'a dyn Fn()>,
     /// Replace the estimator of every wheel (tests: a handicapped estimator).
     pub estimator_override: Option<Box<dyn Fn(Wheel) -> WheelEstimator + 'a>>,
+    /// SWD: the vehicle's SIS amplitude A [rad of steering wheel] when it is
+    /// already known ([`sis_amplitude`] of the same vehicle and settings; a
+    /// sweep measures it once, as FMVSS 126 does per vehicle).
+    pub sis_amplitude: Option<f64>,
 }
 
 pub fn vehicle_info(s: &Scenario) -> VehicleInfo {
@@ -308,7 +312,10 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let dt = s.settings.step;
     let info = vehicle_info(s);
     let amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
-        Some(sis_amplitude(s)?)
+        Some(match options.sis_amplitude {
+            Some(a) => a,
+            None => sis_amplitude(s)?,
+        })
     } else {
         None
     };

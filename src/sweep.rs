@@ -313,12 +313,26 @@ pub fn run_recorded(
         .num_threads(jobs.max(1))
         .build()
         .map_err(|e| Error::Other(format!("thread pool: {e}")))?;
+    // The SIS characterizes the vehicle, not the run: measured once per
+    // simulation settings (every run has the sweep's vehicle), by the first
+    // SWD run that needs it. A failed SIS is left to each run to report.
+    let sis: std::sync::Mutex<BTreeMap<(u64, u64), Option<f64>>> = Default::default();
     let results: Vec<Result<(usize, RunResult)>> = pool.install(|| {
         loaded
             .par_iter()
             .map(|(j, s)| {
+                let sis_amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
+                    let key = (s.settings.step.to_bits(), s.settings.max_duration.to_bits());
+                    let mut known = sis.lock().unwrap_or_else(|p| p.into_inner());
+                    *known.entry(key).or_insert_with(|| cosim::sis_amplitude(s).ok())
+                } else {
+                    None
+                };
                 let r = match rrd_dir {
-                    None => cosim::run(s, RunOptions { trace_every: spec.trace_every, ..Default::default() }),
+                    None => cosim::run(
+                        s,
+                        RunOptions { trace_every: spec.trace_every, sis_amplitude, ..Default::default() },
+                    ),
                     Some(dir) => {
                         let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
                         crate::record::rerun::RerunRecorder::create(
@@ -330,6 +344,7 @@ pub fn run_recorded(
                                 RunOptions {
                                     trace_every: spec.trace_every,
                                     observer: Some(&mut rec),
+                                    sis_amplitude,
                                     ..Default::default()
                                 },
                             );

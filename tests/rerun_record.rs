@@ -95,11 +95,17 @@ fn rrd_layout_and_values_match_the_csv() {
     let est_csv: Vec<Option<f64>> = csv_text_column(&csv, "L1_est_fy");
     let last_held = est_csv.iter().rev().find_map(|e| *e);
     assert_eq!(last_held, dated.last().map(|d| d.1), "the last held estimate is the last one");
-    // The now-cast: every step from the first estimate on, as in the CSV.
+    // The now-cast, at the 3D rate: each sample the CSV's value at its step.
     let now = &r.scalars["/tires/L1/fy/nowcast"];
-    let now_csv: Vec<f64> = csv_text_column(&csv, "L1_now_fy").into_iter().flatten().collect();
-    assert!(now.len() > 1000, "only {} now-cast samples", now.len());
-    assert_eq!(now.iter().map(|(_, v)| *v).collect::<Vec<_>>(), now_csv, "now-cast differs from the CSV");
+    let now_csv = csv_text_column(&csv, "L1_now_fy");
+    assert!(now.len() > 100, "only {} now-cast samples", now.len());
+    for (t_ns, v) in now {
+        let i = t_csv
+            .iter()
+            .position(|t| ((t * 1e9).round() as i64 - t_ns).abs() <= 1)
+            .expect("a step at that time");
+        assert_eq!(now_csv[i], Some(*v), "now-cast at {t_ns} ns differs from the CSV");
+    }
     // 3D at the default 100 Hz: about a tenth of the 1 kHz steps.
     let poses = r.timed_rows["/world/car"];
     let expect = fy.len() / 10;

@@ -589,11 +589,6 @@ impl StepObserver for RerunRecorder {
                     self.estimate[k][i].push(e.t, v);
                 }
             }
-            if let Some(e) = &nowcast[k] {
-                for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
-                    self.nowcast[k][i].push(t, v);
-                }
-            }
         }
         for (i, v) in [car.vx * 3.6, car.yaw_rate.to_degrees(), car.ay, car.steer_sw.to_degrees()]
             .into_iter()
@@ -609,6 +604,15 @@ impl StepObserver for RerunRecorder {
             self.car_pose.translation.push(f32s(car.position));
             self.car_pose.rotation.push(f32s(car.quaternion));
             self.trajectory.push([car.position[0] as f32, car.position[1] as f32, 0.02]);
+            // The now-cast changes every step; at the 3D rate it doubles the
+            // recording less (the CSV keeps every step).
+            for (k, now) in nowcast.iter().enumerate() {
+                if let Some(e) = now {
+                    for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
+                        self.nowcast[k][i].push(t, v);
+                    }
+                }
+            }
             for k in 0..4 {
                 let g = self.wheels[k];
                 let s = &tires[k];
