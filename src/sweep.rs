@@ -116,6 +116,10 @@ pub fn record_of(index: usize, r: &RunResult) -> RunRecord {
     }
 }
 
+/// [speed][wheel][quantity] (Table 1) or [speed][wheel]{fuzzy, pacejka}
+/// (Table 3).
+pub type Table = BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>;
+
 /// The whole sweep's numbers, as `--json` writes them.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SweepReport {
@@ -125,14 +129,14 @@ pub struct SweepReport {
     #[serde(default)]
     pub estimator: String,
     /// table1[speed][wheel][quantity]: passage-instant normalized error.
-    pub table1: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    pub table1: Table,
     /// The same, held estimate against the 1 kHz truth.
-    pub table1_held: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    pub table1_held: Table,
     /// The same, now-cast (extrapolated) estimate against the 1 kHz truth.
     #[serde(default)]
-    pub table1_nowcast: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    pub table1_nowcast: Table,
     /// table3[speed][wheel]{fuzzy, pacejka}.
-    pub table3: BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>,
+    pub table3: Table,
     pub gates: Vec<GateResult>,
     pub gates_passed: bool,
     pub runs: Vec<RunRecord>,
@@ -160,8 +164,6 @@ struct SpeedCell {
     nowcast: [[ErrorAccumulator; 4]; 4],
     baseline_fy: [ErrorAccumulator; 4],
 }
-
-type Table = BTreeMap<String, BTreeMap<String, BTreeMap<String, f64>>>;
 
 /// Table 1 layout [wheel][quantity] of one speed's accumulators.
 fn cells_of(acc: &[[ErrorAccumulator; 4]; 4]) -> BTreeMap<String, BTreeMap<String, f64>> {
@@ -193,7 +195,7 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
             e.baseline_fy[w].merge(&s.baseline_fy_passage);
         }
     }
-    let mut table1: Table = BTreeMap::new();
+    let mut table1 = BTreeMap::new();
     let mut table1_held = BTreeMap::new();
     let mut table1_nowcast = BTreeMap::new();
     let mut table3 = BTreeMap::new();

@@ -133,15 +133,11 @@ impl Architecture {
                 if self == Architecture::Itire {
                     blocks.push(BlockDef {
                         output: Quantity::Fy,
-                        inputs: vec![F(Ey2f), F(Ey2r), F(Ex), E(Quantity::Fz)],
+                        inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)],
                     });
                     blocks.push(BlockDef {
                         output: Quantity::Fz,
                         inputs: vec![E(Quantity::Fy), F(OSy2), F(Ey2f), F(Ex)],
-                    });
-                    blocks.push(BlockDef {
-                        output: Quantity::Fy,
-                        inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)],
                     });
                 }
                 blocks
