@@ -80,11 +80,11 @@ pub enum Architecture {
     /// from the three offsets, which traction barely moves (the seed's Fy
     /// block takes εy1f and εy2r, whose difference Fx shifts as much as Fy);
     /// α from it through the tire's characteristic (from F̂y/F̂z and F̂z); Fx
-    /// from the front/rear asymmetry of both axial gauges; the reported Fz
-    /// again from the ch2/ch3 features and a Fy from them; the reported Fy
-    /// from the inner/outer asymmetry of the four axial peaks.
+    /// from the front/rear asymmetry of both axial gauges; the reported Fy
+    /// from the inner/outer asymmetry of the four axial peaks; the reported
+    /// Fz again, from the ch2/ch3 features and that Fy.
     Itire,
-    /// `itire` without its last three blocks: Fy from the three offsets, Fz
+    /// `itire` without its last two blocks: Fy from the three offsets, Fz
     /// from the first Fz block. For sample rates that do not resolve the
     /// peaks' inner/outer asymmetry (at 1 kHz the peaks' Fy block scores 0.16
     /// on held-out rig conditions, the offsets' 0.007; the second Fz block,
@@ -109,14 +109,15 @@ impl Architecture {
                 },
                 BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
             ],
-            // Fz twice, Fy three times. The first Fz rounds off the kink the
-            // axial peaks have at Fy = 0 (one-sided load transfer); the first
-            // Fy comes from the offsets, precise on the rig, and α reads both.
-            // A second Fy from the ch2/ch3 station alone feeds the reported
-            // Fz, which then has the kink on a grid line (F̂y = 0) and all its
-            // inputs from one instant. The reported Fy comes from the four
-            // axial peaks above their offsets (free of the gauges' drift, and
-            // read in the patch, without the offsets' lag).
+            // Fz twice, Fy twice. The first Fz rounds off the kink the axial
+            // peaks have at Fy = 0 (one-sided load transfer); the first Fy
+            // comes from the offsets, precise on the rig, and α reads both.
+            // The reported Fy comes from the four axial peaks above their
+            // offsets (free of the gauges' drift, and read in the patch,
+            // without the offsets' lag), and feeds the reported Fz, which then
+            // has the kink on a grid line (F̂y = 0). A Fy from the ch2/ch3
+            // station alone, once used there so that all its inputs were of
+            // one instant, was 100–200 N off in straight running.
             Architecture::Itire | Architecture::ItireOffsets => {
                 let mut blocks = vec![
                     BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
