@@ -883,8 +883,7 @@ fn drift_zero(cascade: &Cascade, c: &UnitCorrection, d: DriftBlocks, car: &[RigR
             outputs.len(),
             &mut outputs,
         );
-        let reference = OutputCorrection::of_block(&c.blocks, d.reference, outputs[d.reference]);
-        let v = outputs[d.drifting] - reference;
+        let v = d.difference(&outputs, &c.blocks, 0.0);
         if v.is_finite() {
             sum += v;
             n += 1;

@@ -575,6 +575,16 @@ const DRIFT_TIME_CONSTANT_S: f64 = 1.0;
 /// the 80 km/h α got worse (worst cell 0.057 → 0.14 at 2 s).
 const DRIFT_TRACKING_MAX_LATERAL: f64 = 0.15;
 
+impl DriftBlocks {
+    /// The drifting block's output, with `unshift` added back, minus the
+    /// reference's as reported, from one evaluation's block outputs and the
+    /// unit's corrections.
+    pub fn difference(&self, outputs: &[f64], corrections: &[OutputCorrection], unshift: f64) -> f64 {
+        let reference = OutputCorrection::of_block(corrections, self.reference, outputs[self.reference]);
+        (outputs[self.drifting] + unshift) - reference
+    }
+}
+
 impl Cascade {
     /// The blocks a drift tracker compares, when the cascade has them.
     pub fn drift_blocks(&self) -> Option<DriftBlocks> {
@@ -603,9 +613,10 @@ impl OffsetDriftTracker {
     /// span-check corrections (the reference is the Fy as reported).
     fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection]) {
         let b = self.blocks;
-        let raw = outputs[b.drifting] + self.error;
+        // The drifting block's output before this tracker's shift.
+        let difference = b.difference(outputs, corrections, self.error);
         let reference = OutputCorrection::of_block(corrections, b.reference, outputs[b.reference]);
-        if !(raw.is_finite() && reference.is_finite()) {
+        if !difference.is_finite() {
             return;
         }
         // Only near straight running: in a maneuver the two Fy differ by
@@ -620,7 +631,7 @@ impl OffsetDriftTracker {
             return;
         }
         let w = 1.0 - (-dt / DRIFT_TIME_CONSTANT_S).exp();
-        self.error += w * ((raw - reference - self.zero) - self.error);
+        self.error += w * ((difference - self.zero) - self.error);
     }
 }
 

@@ -604,8 +604,8 @@ impl StepObserver for RerunRecorder {
             self.car_pose.translation.push(f32s(car.position));
             self.car_pose.rotation.push(f32s(car.quaternion));
             self.trajectory.push([car.position[0] as f32, car.position[1] as f32, 0.02]);
-            // The now-cast changes every step; at the 3D rate it doubles the
-            // recording less (the CSV keeps every step).
+            // The now-cast changes every step: at the 3D rate, because at every
+            // step it would add half again to the file (the CSV keeps every step).
             for (k, now) in nowcast.iter().enumerate() {
                 if let Some(e) = now {
                     for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
