@@ -236,7 +236,11 @@ impl CascadeSettings {
             // (near each load's peak); OSx only corrects it (3 terms).
             Architecture::Itire | Architecture::ItireOffsets => blocks
                 .map(|d| {
-                    let terms = if d.output == Quantity::Alpha { vec![35, 25, 3] } else { uniform(&d) };
+                    let terms = if d.output == Quantity::Alpha {
+                        [35, 25, 3][..d.inputs.len()].to_vec()
+                    } else {
+                        uniform(&d)
+                    };
                     plan(d, terms, true, false, false)
                 })
                 .collect(),

@@ -27,9 +27,9 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.256, 0.255, 1.22, 0.212]),
-    ("50", [0.107, 0.155, 0.907, 0.0793]),
-    ("80", [0.0677, 0.0436, 0.777, 0.0409]),
+    ("30", [0.203, 0.255, 1.22, 0.212]),
+    ("50", [0.085, 0.155, 0.907, 0.0793]),
+    ("80", [0.067, 0.0436, 0.777, 0.0409]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [

@@ -65,6 +65,40 @@ const MIN_LOAD_FOR_COEFFICIENT: f64 = 50.0;
 pub struct BlockDef {
     pub output: Quantity,
     pub inputs: Vec<Source>,
+    /// Report a blend of this block's output with the quantity's estimate
+    /// before it, instead of the output alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blend: Option<Blend>,
+    /// Read the upstream estimates as reported (with the unit's span-check
+    /// corrections) rather than as the blocks gave them.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub reads_reported: bool,
+}
+
+impl BlockDef {
+    fn new(output: Quantity, inputs: Vec<Source>) -> Self {
+        BlockDef { output, inputs, blend: None, reads_reported: false }
+    }
+}
+
+/// Two estimates of one quantity with errors of different kinds, averaged
+/// where both hold: `weight` on the later one while the earlier one's
+/// magnitude is at most `full_below`, falling linearly to none at
+/// `none_above` (units of the quantity: rad for α).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Blend {
+    pub weight: f64,
+    pub full_below: f64,
+    pub none_above: f64,
+}
+
+impl Blend {
+    /// The blend of the `earlier` estimate and the `later` one.
+    pub fn of(&self, earlier: f64, later: f64) -> f64 {
+        let span = (self.none_above - self.full_below).max(f64::MIN_POSITIVE);
+        let w = self.weight * ((self.none_above - earlier.abs()) / span).clamp(0.0, 1.0);
+        if w > 0.0 && later.is_finite() { earlier + w * (later - earlier) } else { earlier }
+    }
 }
 
 /// A block structure of the cascade. Calibration learns the blocks of one; the
@@ -82,10 +116,11 @@ pub enum Architecture {
     /// α from it through the tire's characteristic (from F̂y/F̂z and F̂z); Fx
     /// from the front/rear asymmetry of both axial gauges; the reported Fy
     /// from the inner/outer asymmetry of the four axial peaks; the reported
-    /// Fz again, from the ch2/ch3 features and that Fy.
+    /// Fz again, from the ch2/ch3 features and that Fy; at small slip the
+    /// reported α averages the first with one read from the reported Fy/Fz.
     Itire,
-    /// `itire` without its last two blocks: Fy from the three offsets, Fz
-    /// from the first Fz block. For sample rates that do not resolve the
+    /// `itire` without its last three blocks: Fy from the three offsets, Fz
+    /// from the first Fz block, α from the offsets' Fy. For sample rates that do not resolve the
     /// peaks' inner/outer asymmetry (at 1 kHz the peaks' Fy block scores 0.16
     /// on held-out rig conditions, the offsets' 0.007; the second Fz block,
     /// fed the offsets' Fy, made Fz worse in the loop there).
@@ -101,15 +136,12 @@ impl Architecture {
         use Source::{Estimate as E, Feature as F};
         match self {
             Architecture::Seed => vec![
-                BlockDef { output: Quantity::Alpha, inputs: vec![F(OSy2), F(Ey2f), F(OSx)] },
-                BlockDef { output: Quantity::Fz, inputs: vec![F(Ey2f), F(Ey2r), F(Ex), E(Quantity::Alpha)] },
-                BlockDef {
-                    output: Quantity::Fy,
-                    inputs: vec![F(Ey1f), F(Ey2r), F(OSy2), E(Quantity::Alpha)],
-                },
-                BlockDef { output: Quantity::Fx, inputs: vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)] },
+                BlockDef::new(Quantity::Alpha, vec![F(OSy2), F(Ey2f), F(OSx)]),
+                BlockDef::new(Quantity::Fz, vec![F(Ey2f), F(Ey2r), F(Ex), E(Quantity::Alpha)]),
+                BlockDef::new(Quantity::Fy, vec![F(Ey1f), F(Ey2r), F(OSy2), E(Quantity::Alpha)]),
+                BlockDef::new(Quantity::Fx, vec![F(Ex), F(Ey1f), F(Ey1r), E(Quantity::Fz)]),
             ],
-            // Fz twice, Fy twice. The first Fz rounds off the kink the axial
+            // Fz, Fy and α twice each. The first Fz rounds off the kink the axial
             // peaks have at Fy = 0 (one-sided load transfer); the first Fy
             // comes from the offsets, precise on the rig, and α reads both.
             // The reported Fy comes from the four axial peaks above their
@@ -117,28 +149,24 @@ impl Architecture {
             // without the offsets' lag), and feeds the reported Fz, which then
             // has the kink on a grid line (F̂y = 0). A Fy from the ch2/ch3
             // station alone, once used there so that all its inputs were of
-            // one instant, was 100–200 N off in straight running.
+            // one instant, was 100–200 N off in straight running. The second
+            // α reads the reported Fy and Fz (see ALPHA_BLEND).
             Architecture::Itire | Architecture::ItireOffsets => {
                 let mut blocks = vec![
-                    BlockDef { output: Quantity::Fz, inputs: vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)] },
-                    BlockDef {
-                        output: Quantity::Fy,
-                        inputs: vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)],
-                    },
-                    BlockDef {
-                        output: Quantity::Alpha,
-                        inputs: vec![Source::LateralCoefficient, E(Quantity::Fz), F(OSx)],
-                    },
-                    BlockDef { output: Quantity::Fx, inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)] },
+                    BlockDef::new(Quantity::Fz, vec![F(OSy2), F(Ey2f), F(Ey2r), F(Ex)]),
+                    BlockDef::new(Quantity::Fy, vec![F(OSx), F(OSy1), F(OSy2), E(Quantity::Fz)]),
+                    BlockDef::new(Quantity::Alpha, vec![Source::LateralCoefficient, E(Quantity::Fz), F(OSx)]),
+                    BlockDef::new(Quantity::Fx, vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)]),
                 ];
                 if self == Architecture::Itire {
+                    blocks.push(BlockDef::new(Quantity::Fy, vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)]));
+                    blocks.push(BlockDef::new(Quantity::Fz, vec![E(Quantity::Fy), F(OSy2), F(Ey2f), F(Ex)]));
+                    // α is not span-checked, so this block reads the unit's
+                    // corrected Fy and Fz.
                     blocks.push(BlockDef {
-                        output: Quantity::Fy,
-                        inputs: vec![F(Ey1f), F(Ey1r), F(Ey2f), F(Ey2r)],
-                    });
-                    blocks.push(BlockDef {
-                        output: Quantity::Fz,
-                        inputs: vec![E(Quantity::Fy), F(OSy2), F(Ey2f), F(Ex)],
+                        blend: Some(ALPHA_BLEND),
+                        reads_reported: true,
+                        ..BlockDef::new(Quantity::Alpha, vec![Source::LateralCoefficient, E(Quantity::Fz)])
                     });
                 }
                 blocks
@@ -146,6 +174,17 @@ impl Architecture {
         }
     }
 }
+
+/// The reported α of the `itire` structure: the α read from the offsets' Fy
+/// (precise from passage to passage, but the gauges' drift moves it: 0.01°
+/// of noise in straight running even with the drift tracker) averaged with
+/// one read from the reported Fy and Fz (from the peaks above their offsets:
+/// drift free, but its error grows in quick maneuvers and near the force
+/// peak, where α bends most against Fy), while the slip is small. Their
+/// errors are of different kinds, so the average beats both. Chosen in the
+/// sweep (see the README).
+const ALPHA_BLEND: Blend =
+    Blend { weight: 0.5, full_below: 1.0_f64.to_radians(), none_above: 2.0_f64.to_radians() };
 
 /// File stem of block `i` of `blocks`: the output's name (`fy`) for the last
 /// block of that output, whose value the cascade reports; `fy_stage1`, … for
@@ -359,6 +398,10 @@ impl Cascade {
                     }),
                 }
             }
+            if b.def.blend.is_some() {
+                // A blend reports both estimates.
+                (0..Feature::COUNT).for_each(|i| d[i] |= depends[b.def.output as usize][i]);
+            }
             depends[b.def.output as usize] = d;
         }
         let baseline = manifest.baseline;
@@ -472,7 +515,9 @@ impl Cascade {
                 let raw = match *src {
                     Source::Feature(f) if b.peaks_above_offset => relative[f.index()],
                     Source::Feature(f) => features[f.index()],
-                    other => other.from_estimates(&est).unwrap_or(f64::NAN),
+                    other => other
+                        .from_estimates(if b.def.reads_reported { &reported } else { &est })
+                        .unwrap_or(f64::NAN),
                 };
                 let r = b.input_ranges[i];
                 let mut v = r.normalize(raw);
@@ -494,7 +539,12 @@ impl Cascade {
             if let Some(o) = outputs.get_mut(k) {
                 *o = y;
             }
-            est[b.def.output as usize] = y;
+            let q = b.def.output as usize;
+            let y = match b.def.blend {
+                Some(blend) if est[q].is_finite() => blend.of(est[q], y),
+                _ => y,
+            };
+            est[q] = y;
             reported[b.def.output as usize] = OutputCorrection::of_block(corrections, k, y);
         }
         (reported, quality)
