@@ -792,12 +792,23 @@ pub fn span_check(
     seed: u64,
     cascade: &Cascade,
 ) -> UnitCorrection {
+    // Within the learning DOE and the car's envelope (|κ| ≤ 0.003 measured):
+    // slip ratios of ±0.02 here, outside both, had put the fits where the
+    // cascade extrapolates (in-loop Fz geometric mean 0.065 against 0.058).
     let mut conditions = Vec::new();
     for speed_kmh in [30.0, 55.0, 80.0] {
         for fz in [500.0, 1000.0, 1500.0, 2000.0] {
-            for (alpha_deg, kappa) in
-                [(-2.0, 0.0), (-0.5, 0.0), (0.0, 0.0), (0.5, 0.0), (2.0, 0.0), (0.0, -0.02), (0.0, 0.02)]
-            {
+            for (alpha_deg, kappa) in [
+                (-2.0, 0.0),
+                (-0.5, 0.0),
+                (0.0, 0.0),
+                (0.5, 0.0),
+                (2.0, 0.0),
+                (0.0, -0.004),
+                (0.0, -0.002),
+                (0.0, 0.002),
+                (0.0, 0.004),
+            ] {
                 conditions.push(RigCondition {
                     pressure_bar,
                     fz,

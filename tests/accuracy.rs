@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.203, 0.255, 1.22, 0.212]),
-    ("50", [0.085, 0.155, 0.907, 0.0793]),
-    ("80", [0.067, 0.0436, 0.777, 0.0409]),
+    ("30", [0.196, 0.174, 1.2, 0.212]),
+    ("50", [0.0828, 0.0969, 0.839, 0.0792]),
+    ("80", [0.0676, 0.0367, 0.711, 0.0408]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.524, 0.463, 26.5, 0.491]),
-    ("50", [0.158, 0.627, 21.2, 0.154]),
-    ("80", [0.333, 0.205, 8.97, 0.0753]),
+    ("30", [0.524, 0.381, 26.6, 0.491]),
+    ("50", [0.157, 0.631, 20.7, 0.16]),
+    ("80", [0.34, 0.193, 8.66, 0.0774]),
 ];
 
 /// Cells of a report above their regression limits.

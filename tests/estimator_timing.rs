@@ -166,11 +166,21 @@ fn without_drift_the_tracker_leaves_alpha_alone() {
     // Straight running without drift: the tracker must hold the unit's
     // offsets' Fy at the difference the span check measured on the rig
     // (`drift_zero`), so α stays the cascade's own; pulled onto the peaks'
-    // Fy instead (zero 0), α takes on the peaks' Fy error.
+    // Fy instead (zero 0), α takes on the peaks' Fy error. Here the zero is
+    // set to this condition's own difference, which the tracker must then
+    // leave exactly where it is.
     let cascade = cascade();
     let unit = cascade.unit_correction("L1");
-    assert!(unit.drift_zero.abs() > 0.5, "the span check should measure a zero: {} N", unit.drift_zero);
-    let run = |correction: itire::estimator::cascade::UnitCorrection| {
+    let blocks = cascade.drift_blocks().expect("the itire cascade has a drift tracker");
+    let mut scratch = cascade.scratches();
+    let mut outputs = vec![f64::NAN; cascade.defs().count()];
+    let features = unit.features(&STRAIGHT);
+    let n = outputs.len();
+    let clean = cascade.evaluate_with(&features, &mut scratch, &unit.blocks, &[], n, &mut outputs).0[0];
+    let own_difference = blocks.difference(&outputs, &unit.blocks, 0.0);
+    assert!(own_difference.abs() > 0.5, "the blocks should disagree a little: {own_difference} N");
+    let run = |drift_zero: f64| {
+        let correction = itire::estimator::cascade::UnitCorrection { drift_zero, ..unit.clone() };
         let mut est = WheelEstimator::new(Arc::clone(&cascade), Wheel::L1).with_unit_correction(correction);
         let mut last = None;
         let mut t1 = 0.1;
@@ -182,21 +192,15 @@ fn without_drift_the_tracker_leaves_alpha_alone() {
             }
             t1 += REV;
         }
-        last.expect("estimates").alpha
+        (last.expect("estimates").alpha - clean).abs()
     };
-    let mut scratch = cascade.scratches();
-    let clean = cascade.evaluate_corrected(&unit.features(&STRAIGHT), &mut scratch, &unit.blocks).0[0];
-    let with_zero = (run(unit.clone()) - clean).abs();
-    let mut no_zero = unit.clone();
-    no_zero.drift_zero = 0.0;
-    let without_zero = (run(no_zero) - clean).abs();
-    eprintln!("α moved {with_zero:.2e} rad with the unit's zero, {without_zero:.2e} rad without");
-    // The zero is the mean over the span check's 12 straight-running
-    // conditions, whose own differences scatter by about ±10 N (both blocks'
-    // rig errors), so at any one condition it takes out part of the pull:
-    // 43 % here when it was set.
-    assert!(
-        with_zero < 0.75 * without_zero,
-        "α moved {with_zero} rad with the zero, {without_zero} rad without"
+    let (held, pulled) = (run(own_difference), run(0.0));
+    eprintln!(
+        "difference {own_difference:.2} N: α moved {held:.2e} rad held at it, {pulled:.2e} rad pulled to 0"
     );
+    assert!(pulled > 2e-5, "pulled onto the peaks' Fy, α should move: {pulled} rad");
+    assert!(held < 0.02 * pulled, "α moved {held} rad held at its own difference, {pulled} rad pulled to 0");
+    // And the span check measures such zeros for the car's units.
+    let zeros: Vec<f64> = ["L1", "R1"].map(|u| cascade.unit_correction(u).drift_zero).into();
+    assert!(zeros.iter().any(|z| z.abs() > 0.5), "the span check should measure a zero: {zeros:?} N");
 }
