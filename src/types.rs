@@ -123,7 +123,7 @@ impl Feature {
         self as usize
     }
     /// An offset (read outside the patch, at [`Features::t_offset`]) rather
-    /// than a peak (read in the patch, at [`Features::t`]).
+    /// than a peak (read in the patch).
     pub fn is_offset(self) -> bool {
         matches!(self, Feature::OSx | Feature::OSy1 | Feature::OSy2)
     }
@@ -198,11 +198,16 @@ impl std::ops::BitOr for Quality {
 /// crossed the patch centre.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Features {
-    /// When the patch centre passed the station (the peaks' instant) [s].
+    /// When the patch centre passed the station [s].
     pub t: f64,
     /// The instant the offsets stand for: the mean time of their window's
     /// samples (before the patch, so earlier than `t`) [s].
     pub t_offset: f64,
+    /// When the axial gauges' front and rear tensile peaks were read (mean
+    /// over the station's axial gauges; `t` where there are none) [s]. The
+    /// patch takes 10–20 ms to pass at 30 km/h, in which Fz and Fy move.
+    pub t_front: f64,
+    pub t_rear: f64,
     pub wheel: Wheel,
     /// Index of the gauge station (cross-section) in the layout.
     pub station: usize,
@@ -213,6 +218,16 @@ pub struct Features {
 }
 
 impl Features {
+    /// The instant feature `f` stands for.
+    pub fn instant(&self, f: Feature) -> f64 {
+        match f {
+            Feature::OSx | Feature::OSy1 | Feature::OSy2 => self.t_offset,
+            Feature::Ey1f | Feature::Ey2f => self.t_front,
+            Feature::Ey1r | Feature::Ey2r => self.t_rear,
+            Feature::Ex => self.t,
+        }
+    }
+
     pub fn get(&self, f: Feature) -> Option<f64> {
         let v = self.values[f.index()];
         v.is_finite().then_some(v)

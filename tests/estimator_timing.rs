@@ -27,7 +27,16 @@ fn passage(station: usize, t: f64, offset_lag: f64, scale: f64) -> Features {
     for f in own {
         values[f.index()] = STRAIGHT[f.index()] * scale;
     }
-    Features { t, t_offset: t - offset_lag, wheel: Wheel::L1, station, values, quality: Quality::OK }
+    Features {
+        t,
+        t_offset: t - offset_lag,
+        t_front: t,
+        t_rear: t,
+        wheel: Wheel::L1,
+        station,
+        values,
+        quality: Quality::OK,
+    }
 }
 
 /// One revolution is 0.07 s; station 0 passes 123.75° after station 1.

@@ -764,7 +764,7 @@ impl WheelEstimator {
         if f.quality.is_fault_free() {
             for feat in Feature::ALL {
                 if let Some(v) = f.get(feat) {
-                    let t = if feat.is_offset() { f.t_offset } else { f.t };
+                    let t = f.instant(feat);
                     self.tracks[feat.index()].push(t, self.correction.apply(feat, v));
                 }
             }

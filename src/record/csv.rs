@@ -87,7 +87,7 @@ impl CsvRecorder {
         }
         writeln!(series, "{header}")?;
         let mut features = BufWriter::new(std::fs::File::create(tmp(dir, "features.csv"))?);
-        let mut fh = String::from("t,t_offset,wheel,station,quality");
+        let mut fh = String::from("t,t_offset,t_front,t_rear,wheel,station,quality");
         for f in Feature::ALL {
             let _ = write!(fh, ",{}", f.name());
         }
@@ -187,7 +187,10 @@ impl StepObserver for CsvRecorder {
     }
 
     fn features(&mut self, f: &Features) {
-        let mut l = format!("{},{},{},{},{}", f.t, f.t_offset, f.wheel, f.station, f.quality.0);
+        let mut l = format!(
+            "{},{},{},{},{},{},{}",
+            f.t, f.t_offset, f.t_front, f.t_rear, f.wheel, f.station, f.quality.0
+        );
         for v in f.values {
             if v.is_finite() {
                 let _ = write!(l, ",{v}");

@@ -657,7 +657,7 @@ impl StepObserver for RerunRecorder {
     fn features(&mut self, f: &Features) {
         for feat in Feature::ALL {
             if let Some(v) = f.get(feat) {
-                let t = if feat.is_offset() { f.t_offset } else { f.t };
+                let t = f.instant(feat);
                 self.features[f.wheel.index()][feat.index()].push(t, v);
             }
         }

@@ -450,6 +450,9 @@ impl Context {
         if few {
             quality.insert(Quality::FEW_SAMPLES);
         }
+        // Sums and counts of the axial gauges' front and rear peak positions
+        // (window sample index, fractional).
+        let mut peak_at = [(0.0, 0usize); 2];
         for (g, slot) in st.gauges.iter().enumerate() {
             if slot.role == Role::None {
                 continue;
@@ -483,8 +486,18 @@ impl Context {
                 let th = &st.win_theta;
                 let split = th.partition_point(|&x| x < 0.0);
                 match slot.orientation {
-                    Orientation::Axial => (peak(&y[..split]), peak(&y[split..]), f64::NAN),
-                    Orientation::Circumferential => (f64::NAN, f64::NAN, peak(y)),
+                    Orientation::Axial => {
+                        let (front, i_front) = peak(&y[..split]);
+                        let (rear, i_rear) = peak(&y[split..]);
+                        for (k, i) in [(0, i_front), (1, i_rear + split as f64)] {
+                            if i.is_finite() {
+                                peak_at[k].0 += i;
+                                peak_at[k].1 += 1;
+                            }
+                        }
+                        (front, rear, f64::NAN)
+                    }
+                    Orientation::Circumferential => (f64::NAN, f64::NAN, peak(y).0),
                 }
             };
             let (io, ipk) = match slot.role {
@@ -521,9 +534,24 @@ impl Context {
                 .unwrap_or(st.prev_t)
         };
         let t_offset = if st.off_t_n > 0 { st.off_t_sum / st.off_t_n as f64 } else { t };
+        // A peak's time from its fractional sample position in the window.
+        let time_at = |(sum, count): (f64, usize)| {
+            if count == 0 || st.win_t.is_empty() {
+                return t;
+            }
+            let x = (sum / count as f64).clamp(0.0, (st.win_t.len() - 1) as f64);
+            let i = (x.floor() as usize).min(st.win_t.len().saturating_sub(2));
+            match st.win_t.get(i + 1) {
+                Some(&next) => st.win_t[i] + (x - i as f64) * (next - st.win_t[i]),
+                None => st.win_t[i],
+            }
+        };
+        let (t_front, t_rear) = (time_at(peak_at[0]), time_at(peak_at[1]));
         out.push(Features {
             t: t - self.group_delay,
             t_offset: t_offset - self.group_delay,
+            t_front: t_front - self.group_delay,
+            t_rear: t_rear - self.group_delay,
             wheel: self.wheel,
             station: st.index,
             values,
@@ -610,16 +638,22 @@ fn savgol2(x: &[f64], m: usize, y: &mut Vec<f64>) {
 }
 
 /// Maximum with 3-point parabolic refinement (NaN for an empty slice).
-fn peak(y: &[f64]) -> f64 {
+/// The largest value of `y`, refined on the parabola through its neighbours,
+/// and its fractional index (NaN, NaN when `y` is empty).
+fn peak(y: &[f64]) -> (f64, f64) {
     let Some((i, &v)) = y.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
-        return f64::NAN;
+        return (f64::NAN, f64::NAN);
     };
     if i == 0 || i + 1 >= y.len() {
-        return v;
+        return (v, i as f64);
     }
     let (a, b, c) = (y[i - 1], v, y[i + 1]);
     let den = a - 2.0 * b + c;
-    if den < 0.0 { b - (a - c) * (a - c) / (8.0 * den) } else { b }
+    if den < 0.0 {
+        (b - (a - c) * (a - c) / (8.0 * den), i as f64 + 0.5 * (a - c) / den)
+    } else {
+        (b, i as f64)
+    }
 }
 
 #[cfg(test)]
@@ -639,7 +673,8 @@ mod tests {
     #[test]
     fn parabolic_peak_is_exact_for_a_parabola() {
         let y: Vec<f64> = (0..9).map(|i| 100.0 - (i as f64 - 4.3).powi(2)).collect();
-        assert!((peak(&y) - 100.0).abs() < 1e-9);
+        let (v, i) = peak(&y);
+        assert!((v - 100.0).abs() < 1e-9 && (i - 4.3).abs() < 1e-9, "{v} at {i}");
     }
 
     #[test]
