@@ -846,18 +846,21 @@ pub fn span_check(
             *gain = num / den;
         }
     }
-    // Each reported output of the unit onto the calibration tire's at the
-    // same conditions (not onto the conditions: the cascade's own error
-    // there is the calibration tire's too, and this check is about the unit).
-    // A reported block's output is the cascade's value of its quantity, so
-    // one evaluation per condition serves every block.
+    // Each reported output of the unit onto a reference at the same
+    // conditions. Fz onto the load the rig applied, which also takes out the
+    // cascade's own Fz error where the car runs (a few N; in-loop Fz
+    // geometric mean 0.057 → 0.051). Fx and Fy onto the calibration tire's
+    // estimates: onto the rig's forces their fits were worse (Fx 0.19 →
+    // 0.25). A reported block's output is the cascade's value of its
+    // quantity, so one evaluation per condition serves every block.
     let mut scratch = cascade.scratches();
     let estimates: Vec<([f64; 4], [f64; 4])> = master
         .iter()
         .zip(&car)
         .filter(|(m, u)| m.features.iter().chain(&u.features).all(|v| v.is_finite()))
         .map(|(m, u)| {
-            let (reference, _) = cascade.evaluate(&m.features, &mut scratch);
+            let (mut reference, _) = cascade.evaluate(&m.features, &mut scratch);
+            reference[Quantity::Fz as usize] = truth_of(u, Quantity::Fz);
             let (unit_estimate, _) = cascade.evaluate(&c.features(&u.features), &mut scratch);
             (unit_estimate, reference)
         })

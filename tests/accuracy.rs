@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.195, 0.174, 1.09, 0.21]),
-    ("50", [0.0828, 0.0969, 0.541, 0.0786]),
-    ("80", [0.0669, 0.0367, 0.339, 0.0406]),
+    ("30", [0.195, 0.141, 1.09, 0.21]),
+    ("50", [0.0828, 0.0859, 0.541, 0.0786]),
+    ("80", [0.0669, 0.0312, 0.339, 0.0406]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.524, 0.381, 26.5, 0.491]),
+    ("30", [0.524, 0.277, 26.5, 0.491]),
     ("50", [0.157, 0.631, 20.7, 0.16]),
-    ("80", [0.34, 0.193, 8.55, 0.0774]),
+    ("80", [0.34, 0.182, 8.55, 0.0774]),
 ];
 
 /// Cells of a report above their regression limits.
