@@ -9,6 +9,7 @@ use itire::record::rerun::{RerunOptions, RerunRecorder};
 use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
 use rerun_common::*;
 use std::path::{Path, PathBuf};
+use std::os::unix::process::CommandExt;
 use std::process::Command;
 
 fn venv_bin(name: &str) -> Option<PathBuf> {
@@ -113,10 +114,14 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-/// Kills the headless viewer even when the test fails.
+/// Kills the headless viewer even when the test fails. The venv's `rerun` is
+/// a Python launcher that starts the real viewer as its child, so the whole
+/// process group goes (killing the launcher alone left the viewer running).
 struct Server(std::process::Child);
 impl Drop for Server {
     fn drop(&mut self) {
+        let group = format!("-{}", self.0.id());
+        let _ = Command::new("kill").args(["-TERM", "--", &group]).status();
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -136,6 +141,7 @@ fn connect_streams_the_run_to_a_listening_viewer() {
             .env("RERUN_ANALYTICS", "0")
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
+            .process_group(0)
             .spawn()
             .unwrap(),
     );
