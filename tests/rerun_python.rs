@@ -8,8 +8,8 @@ use itire::cosim::{self, RunOptions};
 use itire::record::rerun::{RerunOptions, RerunRecorder};
 use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
 use rerun_common::*;
-use std::path::{Path, PathBuf};
 use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn venv_bin(name: &str) -> Option<PathBuf> {
