@@ -120,8 +120,8 @@ pub enum Architecture {
     /// reported α averages the first with one read from the reported Fy/Fz.
     Itire,
     /// `itire` without its last three blocks: Fy from the three offsets, Fz
-    /// from the first Fz block, α from the offsets' Fy. For sample rates that do not resolve the
-    /// peaks' inner/outer asymmetry (at 1 kHz the peaks' Fy block scores 0.16
+    /// from the first Fz block, α from the offsets' Fy. For sample rates that
+    /// do not resolve the peaks' inner/outer asymmetry (at 1 kHz the peaks' Fy block scores 0.16
     /// on held-out rig conditions, the offsets' 0.007; the second Fz block,
     /// fed the offsets' Fy, made Fz worse in the loop there).
     #[serde(rename = "itire-offsets")]
@@ -818,5 +818,19 @@ impl WheelEstimator {
             quality,
             fresh: self.cascade.depends.map(|d| d.iter().zip(&live).any(|(&d, &l)| d && l)),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_blend_averages_at_small_values_and_fades_out() {
+        let b = Blend { weight: 0.5, full_below: 1.0, none_above: 2.0 };
+        assert_eq!(b.of(0.5, 1.5), 1.0, "the weight below full_below");
+        assert_eq!(b.of(-1.5, -0.5), -1.25, "half the weight half way, by magnitude");
+        assert_eq!(b.of(2.5, 0.0), 2.5, "the earlier estimate alone beyond none_above");
+        assert_eq!(b.of(0.5, f64::NAN), 0.5, "a missing later estimate leaves the earlier one");
     }
 }
