@@ -637,7 +637,6 @@ fn savgol2(x: &[f64], m: usize, y: &mut Vec<f64>) {
     }
 }
 
-/// Maximum with 3-point parabolic refinement (NaN for an empty slice).
 /// The largest value of `y`, refined on the parabola through its neighbours,
 /// and its fractional index (NaN, NaN when `y` is empty).
 fn peak(y: &[f64]) -> (f64, f64) {
