@@ -1,6 +1,7 @@
 //! Inference never allocates once the scratch exists (every defuzzifier,
 //! aggregation and rule path), checked with a counting global allocator.
 
+#[path = "fuzzy/common.rs"]
 mod fuzzy_common;
 use fuzzy_common::*;
 use itire::estimator::fuzzy::{self, Defuzz, Engine, SNorm, TNorm, random_rows};

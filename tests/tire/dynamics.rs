@@ -1,12 +1,10 @@
 //! Mirroring, low speed, transient slip, the project's own .tir files and the
 //! cost of one evaluation.
 
-mod tire_common;
-
+use crate::common::*;
 use itire::tire::{
     ClampCounts, Clamped, MagicFormula, MfOptions, MfOutput, Side, SlipInput, SlipLag, bench_eval,
 };
-use tire_common::*;
 
 fn all_finite(o: &MfOutput) -> bool {
     [o.fx, o.fy, o.mz, o.my, o.mx, o.mu_x, o.mu_y, o.kxk, o.kya].iter().all(|v| v.is_finite())

@@ -2,8 +2,7 @@
 //! reproduce fuzzylite's expected outputs (`.fld`, Centroid 200, 9 decimals)
 //! to 1e-6, and the `.fis` versions must agree with the `.fll` versions.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{self, Defuzz, Engine, fld};
 use std::path::Path;
 

@@ -3,8 +3,7 @@
 //! full chain (noise 3 µε, ADC, anti-alias, encoder quantization) at 20 kHz
 //! must recover them within the noise, while the seed's 1 kHz DAQ is biased.
 
-#[path = "sensor_common.rs"]
-mod common;
+use crate::common;
 use common::*;
 use itire::Feature::{self, *};
 use itire::sensor::{IntelligentTire, OperatingPoint, SensorConfig, TireGeometry};

@@ -1,4 +1,4 @@
-//! Helpers shared by the `tire_*` integration tests.
+//! Helpers shared by the tire tests.
 #![allow(dead_code)]
 
 use itire::tire::{MagicFormula, MfOptions, SlipInput, TireParams};

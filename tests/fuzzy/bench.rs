@@ -2,10 +2,9 @@
 //! hundred rules, 17 output terms) with the exact centroid, against
 //! `fuzzylite benchmark` on the same engine exported with `Centroid 100`.
 //! Ignored by default (timings on a shared machine); run with
-//! `cargo test --release --test fuzzy_bench -- --ignored --nocapture`.
+//! `cargo test --release --test fuzzy bench:: -- --ignored --nocapture`.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{self, Defuzz, bench_block, random_rows};
 use std::process::Command;
 

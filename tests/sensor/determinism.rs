@@ -1,7 +1,6 @@
 //! Determinism, unit-to-unit variation, config handling and the throughput figure.
 
-#[path = "sensor_common.rs"]
-mod common;
+use crate::common;
 use common::*;
 use itire::sensor::{IntelligentTire, SensorConfig, TireGeometry};
 

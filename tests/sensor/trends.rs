@@ -2,8 +2,7 @@
 //! points of a stand-in tire, through the full chain (modern preset, noise,
 //! unit variation of the "rig" tire, tare), averaged over ~12 revolutions.
 
-#[path = "sensor_common.rs"]
-mod common;
+use crate::common;
 use common::*;
 use itire::Feature::*;
 use itire::sensor::SensorConfig;

@@ -2,8 +2,7 @@
 //! previous value (fuzzylite lock-previous), mid-range (MATLAB); in every
 //! defuzzification mode, from the API, the files and the CLI.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{Defuzz, Engine, NoRule, fll};
 use std::path::Path;
 
@@ -150,7 +149,7 @@ fn nan_input_fires_nothing() {
         let e = gap_engine(d, NoRule::Default, 0.5);
         let mut s = e.scratch();
         assert_eq!(e.eval1(&[f64::NAN], &mut s), 0.5, "{d:?}");
-        let lin = fuzzy_common::learn(&fuzzy_common::uniform_rows(2000, 3), [5, 5, 5, 5], 7).engine;
+        let lin = crate::common::learn(&crate::common::uniform_rows(2000, 3), [5, 5, 5, 5], 7).engine;
         let mut s = lin.scratch();
         assert!(lin.eval1(&[0.1, f64::NAN, 0.2, 0.3], &mut s).is_nan());
     }

@@ -3,11 +3,10 @@
 //! `rerun rrd verify` and `rerun.experimental.RrdReader` read them back.
 //! Skips loudly when the venv is absent locally; fails when CI lacks it.
 
-mod rerun_common;
+use crate::common::*;
 use itire::cosim::{self, RunOptions};
 use itire::record::rerun::{RerunOptions, RerunRecorder};
 use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
-use rerun_common::*;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;

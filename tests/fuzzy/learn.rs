@@ -2,8 +2,7 @@
 //! policies, determinism, accuracy on a smooth target, and the table path's
 //! cost independent of the rule count.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{Engine, random_rows};
 use itire::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel};
 

@@ -2,11 +2,10 @@
 //! entity layout, values identical to the CSV of the same run, an interrupted
 //! run still finalized, strain at the sensor rate, and the CLI's errors.
 
-mod rerun_common;
+use crate::common::*;
 use itire::cosim::{self, RunOptions};
 use itire::record::rerun::{RerunOptions, RerunRecorder};
 use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
-use rerun_common::*;
 
 const WHEELS: [&str; 4] = ["L1", "R1", "L2", "R2"];
 

@@ -1,11 +1,9 @@
 //! The .tir reader: syntax variants, raw keys, defaults, version dispatch and
 //! the errors for bad files.
 
-mod tire_common;
-
+use crate::common::*;
 use itire::tire::{MagicFormula, MfOptions, MfVersion, RawValue, RelaxModel, Side, TireParams};
 use std::path::Path;
-use tire_common::*;
 
 fn parse_err(text: &str) -> itire::InputError {
     match TireParams::parse(text, Path::new("/data/bad.tir")) {

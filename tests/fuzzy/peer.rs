@@ -3,8 +3,7 @@
 //! loudly when the command is missing; CI installs it with
 //! `apt-get update && apt-get install -y fuzzylite`.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{self, Defuzz, Engine, SNorm, TNorm, fld, random_rows};
 
 /// Evaluates `rows` with fuzzylite on `engine` exported as `file` and

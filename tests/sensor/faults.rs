@@ -2,8 +2,7 @@
 //! is flagged, clean passages are not flagged, and no passage ever yields a
 //! value outside the physical range.
 
-#[path = "sensor_common.rs"]
-mod common;
+use crate::common;
 use common::*;
 use itire::sensor::{FaultKind, IntelligentTire, SensorConfig, TireGeometry};
 use itire::{Features, Quality};

@@ -1,8 +1,7 @@
 //! Unsupported or malformed engine files are errors naming file, line and
 //! keyword; the CLI exits with code 2 and never panics on them.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{fis, fll};
 use std::path::Path;
 

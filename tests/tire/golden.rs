@@ -1,10 +1,8 @@
 //! MF 6.1 against the golden values of tire.md §3.7 and the property checks of
 //! §3.8, through the library.
 
-mod tire_common;
-
+use crate::common::*;
 use itire::tire::{MagicFormula, MfOptions, SlipInput};
-use tire_common::*;
 
 #[test]
 fn golden_table_fsae_defaults() {

@@ -1,8 +1,7 @@
 //! `.fis` and `.fll` export → import is lossless: the same definition and
 //! bit-identical outputs on random inputs.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{self, Defuzz, Engine, EngineDef, NoRule, fis, fll, random_rows};
 use std::path::Path;
 

@@ -1,5 +1,4 @@
-//! Shared helpers of the sensor tests (included with `#[path]`; this file's own
-//! test binary is empty).
+//! Shared helpers of the sensor tests.
 #![allow(dead_code)]
 
 use itire::sensor::{IntelligentTire, SensorConfig, TireGeometry};

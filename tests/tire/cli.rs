@@ -1,11 +1,9 @@
 //! `itire tire` through the real binary: golden values in `--json`, and bad
 //! files exiting with code 2 without a panic.
 
-mod tire_common;
-
+use crate::common::*;
 use std::path::Path;
 use std::process::{Command, Output};
-use tire_common::*;
 
 fn itire(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_itire")).args(args).output().expect("run itire")

@@ -1,8 +1,7 @@
 //! The exact centroid against dense midpoint sampling, the sampled modes'
 //! resolution error, and the table path against a full rule scan.
 
-mod fuzzy_common;
-use fuzzy_common::*;
+use crate::common::*;
 use itire::estimator::fuzzy::{
     Connective, Defuzz, Engine, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm,
     TNorm, Term, random_rows,
