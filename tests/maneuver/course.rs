@@ -4,20 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use itire::maneuver::spec::Kind;
-use itire::maneuver::{CarObservation, ConeCheck, Course, ManeuverRun, ManeuverSpec, VehicleInfo};
+use itire::maneuver::{CarObservation, ConeCheck, Course, ManeuverRun, ManeuverSpec};
 
-fn f3() -> VehicleInfo {
-    VehicleInfo {
-        width: 1.845,
-        wheelbase: 2.8,
-        track_front: 1.585,
-        track_rear: 1.535,
-        tire_width: 0.24,
-        steering_ratio: 10.0,
-        max_steer_sw: 250f64.to_radians(),
-        mass: 565.0,
-    }
-}
+use crate::common::f3;
 
 fn file(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("maneuvers").join(name)

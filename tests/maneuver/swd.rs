@@ -16,17 +16,9 @@ use itire::maneuver::{
 const G: f64 = 9.80665;
 const DT: f64 = 1e-3;
 
+/// The SWD's steering reaches 270° at the most.
 fn f3() -> VehicleInfo {
-    VehicleInfo {
-        width: 1.845,
-        wheelbase: 2.8,
-        track_front: 1.585,
-        track_rear: 1.535,
-        tire_width: 0.24,
-        steering_ratio: 10.0,
-        max_steer_sw: 300f64.to_radians(),
-        mass: 565.0,
-    }
+    VehicleInfo { max_steer_sw: 300f64.to_radians(), ..crate::common::f3() }
 }
 
 fn swd_spec() -> ManeuverSpec {

@@ -145,13 +145,7 @@ fn bad_files_exit_2_naming_file_line_and_key() {
 
 #[test]
 fn runs_on_every_reference_and_vehicle_file() {
-    let files = [
-        shared_tir("FSAE_Defaults.tir"),
-        shared_tir("car145_70R13.tir"),
-        shared_tir("fsae190_50R10.tir"),
-        vehicle_tir("f3_front.tir"),
-        vehicle_tir("f3_rear.tir"),
-    ];
+    let files = every_tir_file();
     for file in &files {
         let file = file.to_str().unwrap();
         for vx in ["0", "0.001", "0.5", "30"] {

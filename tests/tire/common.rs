@@ -22,6 +22,17 @@ pub fn vehicle_tir(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles").join(name)
 }
 
+/// Every reference `.tir` in ../shared/data and both of the car's.
+pub fn every_tir_file() -> [PathBuf; 5] {
+    [
+        shared_tir("FSAE_Defaults.tir"),
+        shared_tir("car145_70R13.tir"),
+        shared_tir("fsae190_50R10.tir"),
+        vehicle_tir("f3_front.tir"),
+        vehicle_tir("f3_rear.tir"),
+    ]
+}
+
 pub fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

@@ -50,13 +50,7 @@ fn mirroring_an_asymmetric_file() {
 
 #[test]
 fn finite_at_standstill_zero_load_and_low_speed() {
-    let files = [
-        shared_tir("FSAE_Defaults.tir"),
-        shared_tir("car145_70R13.tir"),
-        shared_tir("fsae190_50R10.tir"),
-        vehicle_tir("f3_front.tir"),
-        vehicle_tir("f3_rear.tir"),
-    ];
+    let files = every_tir_file();
     for file in &files {
         let base = load(file);
         for options in [
