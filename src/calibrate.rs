@@ -10,8 +10,9 @@
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
-    Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, Manifest, OutputCorrection, Range,
-    Source, UnitCorrection, block_stem, is_reported, offset_of, prepare,
+    Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, Manifest, OutputCorrection,
+    RESIDUAL_KNOTS, Range, ResidualTable, Source, UnitCorrection, block_stem, is_reported, offset_of,
+    prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -783,7 +784,9 @@ pub fn score_on_rig(cascade: &Cascade, rows: &[RigRow], max_utilisation: f64) ->
 /// the cascade runs on the unit's corrected features, and a gain and offset
 /// per reported quantity (least squares onto the calibration tire's
 /// estimates) take out what the feature gains leave. Three speeds, because
-/// units differ in their speed sensitivity too. Uses rig features only.
+/// units differ in their speed sensitivity too. Last, the reported Fz gets a
+/// table of what its affine map leaves in straight running, along the load
+/// ([`fz_residual_table`]). Uses rig features only.
 pub fn span_check(
     tire: &crate::tire::TireParams,
     sensor: &SensorConfig,
@@ -820,7 +823,7 @@ pub fn span_check(
             }
         }
     }
-    let run = |label: &str| -> Vec<RigRow> {
+    let run_unit = |label: &str, conditions: &[RigCondition], first_index: usize| -> Vec<RigRow> {
         let s = RigSettings { seed, unit: label.into(), ..Default::default() };
         let mf = crate::tire::MagicFormula::new(
             rig::tire_sample(tire, &sensor.variation, label),
@@ -829,11 +832,12 @@ pub fn span_check(
         conditions
             .iter()
             .enumerate()
-            .map(|(i, c)| rig::run_condition(&mf, sensor, &s, c, 10_000 + i))
+            .map(|(i, c)| rig::run_condition(&mf, sensor, &s, c, first_index + i))
             .collect()
     };
-    let master = run("rig");
-    let car = run(unit);
+    let master = run_unit("rig", &conditions, 10_000);
+    let car = run_unit(unit, &conditions, 10_000);
+    let run = |conditions: &[RigCondition], first_index: usize| run_unit(unit, conditions, first_index);
     let mut c = UnitCorrection::identity(unit);
     for (i, gain) in c.gain.iter_mut().enumerate() {
         let (num, den) = master
@@ -878,7 +882,71 @@ pub fn span_check(
     if let Some(d) = cascade.drift_blocks() {
         c.drift_zero = drift_zero(cascade, &c, d, &car);
     }
+    fz_residual_table(cascade, &mut c, &defs, &conditions_at(pressure_bar), &run);
     c
+}
+
+/// Straight-running loads of the reported Fz's residual table [N]: first
+/// knot and spacing. The spacing is below the Fz blocks' term spacing, whose
+/// ripple (±5 N, where each unit's features fall between the terms) the
+/// affine map cannot take out.
+const FZ_TABLE_FIRST: f64 = 400.0;
+const FZ_TABLE_STEP: f64 = 100.0;
+/// Speeds of the table's conditions [km/h]; the table holds their mean.
+const FZ_TABLE_SPEEDS: [f64; 3] = [30.0, 55.0, 80.0];
+
+/// The table's rig conditions: straight running at every knot's load and speed.
+fn conditions_at(pressure_bar: f64) -> Vec<RigCondition> {
+    let mut out = Vec::new();
+    for k in 0..RESIDUAL_KNOTS {
+        for speed_kmh in FZ_TABLE_SPEEDS {
+            out.push(RigCondition {
+                pressure_bar,
+                fz: FZ_TABLE_FIRST + k as f64 * FZ_TABLE_STEP,
+                speed_kmh,
+                alpha_deg: 0.0,
+                kappa: 0.0,
+                gamma_deg: 0.0,
+            });
+        }
+    }
+    out
+}
+
+/// Adds to the reported Fz's correction a table of what it leaves in
+/// straight running on the rig: the applied load minus the corrected
+/// estimate, per load (mean over the speeds), read at the corrected estimate.
+fn fz_residual_table(
+    cascade: &Cascade,
+    c: &mut UnitCorrection,
+    defs: &[BlockDef],
+    conditions: &[RigCondition],
+    run: &dyn Fn(&[RigCondition], usize) -> Vec<RigRow>,
+) {
+    let Some(k) = (0..defs.len()).rev().find(|&i| is_reported(defs, i) && defs[i].output == Quantity::Fz)
+    else {
+        return;
+    };
+    let rows = run(conditions, 20_000);
+    let mut scratch = cascade.scratches();
+    let mut sum = [0.0; RESIDUAL_KNOTS];
+    let mut n = [0usize; RESIDUAL_KNOTS];
+    for (i, r) in rows.iter().enumerate() {
+        if !r.features.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        let (e, _) = cascade.evaluate_corrected(&c.features(&r.features), &mut scratch, &c.blocks);
+        let residual = r.condition.fz - e[Quantity::Fz as usize];
+        if residual.is_finite() {
+            sum[i / FZ_TABLE_SPEEDS.len()] += residual;
+            n[i / FZ_TABLE_SPEEDS.len()] += 1;
+        }
+    }
+    if n.contains(&0) {
+        return;
+    }
+    let residual = std::array::from_fn(|j| sum[j] / n[j] as f64);
+    c.blocks[k].table = Some(ResidualTable { x0: FZ_TABLE_FIRST, dx: FZ_TABLE_STEP, residual });
 }
 
 /// The unit's straight-running (α = 0, κ = 0) difference of its offsets' Fy
@@ -931,7 +999,7 @@ fn affine_fit(pairs: &[(f64, f64)]) -> Option<OutputCorrection> {
         return None;
     }
     let gain = sxy / sxx;
-    (gain > 0.0 && gain.is_finite()).then_some(OutputCorrection { gain, offset: my - gain * mx })
+    (gain > 0.0 && gain.is_finite()).then_some(OutputCorrection { gain, offset: my - gain * mx, table: None })
 }
 
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {

@@ -28,14 +28,14 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
     ("30", [0.195, 0.141, 1.09, 0.21]),
-    ("50", [0.0828, 0.0859, 0.541, 0.0786]),
-    ("80", [0.0669, 0.0312, 0.339, 0.0406]),
+    ("50", [0.0828, 0.0775, 0.541, 0.0786]),
+    ("80", [0.0668, 0.0312, 0.339, 0.0406]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
     ("30", [0.524, 0.277, 26.5, 0.491]),
     ("50", [0.157, 0.631, 20.7, 0.16]),
-    ("80", [0.34, 0.182, 8.55, 0.0774]),
+    ("80", [0.34, 0.181, 8.55, 0.0774]),
 ];
 
 /// Cells of a report above their regression limits.

@@ -291,17 +291,50 @@ pub struct UnitCorrection {
     pub drift_zero: f64,
 }
 
-/// y = gain · ŷ + offset.
+/// z = gain · ŷ + offset, then plus the residual `table` read at z where
+/// there is one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OutputCorrection {
     pub gain: f64,
     pub offset: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<ResidualTable>,
+}
+
+/// Knots of a [`ResidualTable`].
+pub const RESIDUAL_KNOTS: usize = 21;
+
+/// What an affine correction leaves, at evenly spaced values of the
+/// corrected quantity (`x0`, `x0 + dx`, …), linear in between and held flat
+/// beyond the ends.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ResidualTable {
+    pub x0: f64,
+    pub dx: f64,
+    pub residual: [f64; RESIDUAL_KNOTS],
+}
+
+impl ResidualTable {
+    pub fn at(&self, x: f64) -> f64 {
+        let last = (RESIDUAL_KNOTS - 1) as f64;
+        let u = ((x - self.x0) / self.dx).clamp(0.0, last);
+        if !u.is_finite() {
+            return 0.0;
+        }
+        let i = (u as usize).min(RESIDUAL_KNOTS - 2);
+        let w = u - i as f64;
+        self.residual[i] + w * (self.residual[i + 1] - self.residual[i])
+    }
 }
 
 impl OutputCorrection {
-    pub const IDENTITY: OutputCorrection = OutputCorrection { gain: 1.0, offset: 0.0 };
+    pub const IDENTITY: OutputCorrection = OutputCorrection { gain: 1.0, offset: 0.0, table: None };
     pub fn apply(&self, y: f64) -> f64 {
-        self.gain * y + self.offset
+        let z = self.gain * y + self.offset;
+        match &self.table {
+            Some(t) => z + t.at(z),
+            None => z,
+        }
     }
 
     /// Block `k`'s output `y` corrected by `corrections[k]` (identity where
@@ -824,6 +857,21 @@ impl WheelEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_residual_table_interpolates_and_holds_its_ends() {
+        let mut residual = [0.0; RESIDUAL_KNOTS];
+        residual[0] = 2.0;
+        residual[1] = 4.0;
+        residual[RESIDUAL_KNOTS - 1] = -1.0;
+        let t = ResidualTable { x0: 400.0, dx: 100.0, residual };
+        assert_eq!(t.at(450.0), 3.0, "linear between knots");
+        assert_eq!(t.at(100.0), 2.0, "flat below the first knot");
+        assert_eq!(t.at(1e6), -1.0, "flat above the last knot");
+        assert_eq!(t.at(f64::NAN), 0.0, "nothing for a missing value");
+        let c = OutputCorrection { gain: 2.0, offset: -400.0, table: Some(t) };
+        assert_eq!(c.apply(425.0), 450.0 + 3.0, "read at the affine-corrected value");
+    }
 
     #[test]
     fn a_blend_averages_at_small_values_and_fades_out() {
