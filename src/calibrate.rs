@@ -11,8 +11,8 @@ use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
     Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, Manifest, OutputCorrection,
-    RESIDUAL_KNOTS, Range, ResidualTable, Source, UnitCorrection, block_stem, is_reported, offset_of,
-    prepare,
+    RESIDUAL_KNOTS, RESIDUAL_SPEEDS, Range, ResidualTable, Source, UnitCorrection, block_stem, is_reported,
+    offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -892,8 +892,8 @@ pub fn span_check(
 /// affine map cannot take out.
 const FZ_TABLE_FIRST: f64 = 400.0;
 const FZ_TABLE_STEP: f64 = 100.0;
-/// Speeds of the table's conditions [km/h]; the table holds their mean.
-const FZ_TABLE_SPEEDS: [f64; 3] = [30.0, 55.0, 80.0];
+/// Speeds of the table's rows [km/h].
+const FZ_TABLE_SPEEDS: [f64; RESIDUAL_SPEEDS] = [30.0, 55.0, 80.0];
 
 /// The table's rig conditions: straight running at every knot's load and speed.
 fn conditions_at(pressure_bar: f64) -> Vec<RigCondition> {
@@ -915,7 +915,8 @@ fn conditions_at(pressure_bar: f64) -> Vec<RigCondition> {
 
 /// Adds to the reported Fz's correction a table of what it leaves in
 /// straight running on the rig: the applied load minus the corrected
-/// estimate, per load (mean over the speeds), read at the corrected estimate.
+/// estimate, per load and speed, read at the corrected estimate and the
+/// wheel's spin rate (the spin rates of the rows: their means over the loads).
 fn fz_residual_table(
     cascade: &Cascade,
     c: &mut UnitCorrection,
@@ -929,24 +930,20 @@ fn fz_residual_table(
     };
     let rows = run(conditions, 20_000);
     let mut scratch = cascade.scratches();
-    let mut sum = [0.0; RESIDUAL_KNOTS];
-    let mut n = [0usize; RESIDUAL_KNOTS];
+    let mut residual = [[0.0; RESIDUAL_KNOTS]; RESIDUAL_SPEEDS];
+    let mut spin = [0.0; RESIDUAL_SPEEDS];
+    // Rows come load by load, each at every speed (conditions_at).
     for (i, r) in rows.iter().enumerate() {
-        if !r.features.iter().all(|v| v.is_finite()) {
-            continue;
+        let (load, speed) = (i / RESIDUAL_SPEEDS, i % RESIDUAL_SPEEDS);
+        let (e, _) = cascade.evaluate_corrected(&c.features(&r.features), &mut scratch, &c.blocks, r.spin);
+        let value = r.condition.fz - e[Quantity::Fz as usize];
+        if !(value.is_finite() && r.spin.is_finite()) {
+            return;
         }
-        let (e, _) = cascade.evaluate_corrected(&c.features(&r.features), &mut scratch, &c.blocks);
-        let residual = r.condition.fz - e[Quantity::Fz as usize];
-        if residual.is_finite() {
-            sum[i / FZ_TABLE_SPEEDS.len()] += residual;
-            n[i / FZ_TABLE_SPEEDS.len()] += 1;
-        }
+        residual[speed][load] = value;
+        spin[speed] += r.spin / RESIDUAL_KNOTS as f64;
     }
-    if n.contains(&0) {
-        return;
-    }
-    let residual = std::array::from_fn(|j| sum[j] / n[j] as f64);
-    c.blocks[k].table = Some(ResidualTable { x0: FZ_TABLE_FIRST, dx: FZ_TABLE_STEP, residual });
+    c.blocks[k].table = Some(ResidualTable { x0: FZ_TABLE_FIRST, dx: FZ_TABLE_STEP, spin, residual });
 }
 
 /// The unit's straight-running (α = 0, κ = 0) difference of its offsets' Fy
@@ -965,11 +962,12 @@ fn drift_zero(cascade: &Cascade, c: &UnitCorrection, d: DriftBlocks, car: &[RigR
             &c.features(&u.features),
             &mut scratch,
             &c.blocks,
+            u.spin,
             &[],
             outputs.len(),
             &mut outputs,
         );
-        let v = d.difference(&outputs, &c.blocks, 0.0);
+        let v = d.difference(&outputs, &c.blocks, 0.0, u.spin);
         if v.is_finite() {
             sum += v;
             n += 1;

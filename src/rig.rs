@@ -124,6 +124,9 @@ pub struct RigRow {
     pub fx: f64,
     pub fy: f64,
     pub mz: f64,
+    /// Spin rate of the wheel [rad/s], what an estimator measures from its
+    /// passages (NaN for rows read from a CSV file, which does not keep it).
+    pub spin: f64,
     /// Mean of each feature over the passages (µε).
     pub features: [f64; Feature::COUNT],
     /// Standard deviation of each feature over the passages (µε).
@@ -226,7 +229,16 @@ pub fn run_condition(
             feature_std[i] = (sum2[i] / n[i] as f64 - m * m).max(0.0).sqrt();
         }
     }
-    RigRow { condition: *cond, fx: out.fx, fy: out.fy, mz: out.mz, features, feature_std, passages: count }
+    RigRow {
+        condition: *cond,
+        fx: out.fx,
+        fy: out.fy,
+        mz: out.mz,
+        spin: omega,
+        features,
+        feature_std,
+        passages: count,
+    }
 }
 
 /// The tire that carries sensor unit `unit` on the rig. The calibration tire
@@ -370,6 +382,7 @@ pub fn from_csv(path: &Path) -> Result<Vec<RigRow>> {
             fx: num(ifx)?,
             fy: num(ify)?,
             mz: num(imz)?,
+            spin: f64::NAN,
             features,
             feature_std,
             passages: num(ipass)? as usize,

@@ -96,7 +96,8 @@ fn features_read_after_the_instant_are_interpolated_back_to_it() {
     let e = last.expect("estimates");
     let mut frozen = WheelEstimator::new(cascade(), Wheel::L1);
     let mut reference = None;
-    for (st, t) in [(1, e.t), (0, e.t)] {
+    // A revolution before as well, so that it measures the same spin rate.
+    for (st, t) in [(1, e.t - REV), (0, e.t - REV), (1, e.t), (0, e.t)] {
         let f = Features { t_offset: t, ..passage(st, t, 0.0, ramp(e.t)) };
         reference = frozen.consume(&f).or(reference);
     }
@@ -160,7 +161,7 @@ fn the_offsets_drift_is_tracked_out_of_alpha() {
     let unit = cascade.unit_correction("L1");
     let mut scratch = cascade.scratches();
     let mut alpha = |f: &[f64; Feature::COUNT]| {
-        cascade.evaluate_corrected(&unit.features(f), &mut scratch, &unit.blocks).0[0]
+        cascade.evaluate_corrected(&unit.features(f), &mut scratch, &unit.blocks, f64::NAN).0[0]
     };
     let clean = alpha(&STRAIGHT);
     let raw = alpha(&std::array::from_fn(|i| STRAIGHT[i] + drift(e.t)));
@@ -185,8 +186,9 @@ fn without_drift_the_tracker_leaves_alpha_alone() {
     let mut outputs = vec![f64::NAN; cascade.defs().count()];
     let features = unit.features(&STRAIGHT);
     let n = outputs.len();
-    let clean = cascade.evaluate_with(&features, &mut scratch, &unit.blocks, &[], n, &mut outputs).0[0];
-    let own_difference = blocks.difference(&outputs, &unit.blocks, 0.0);
+    let clean =
+        cascade.evaluate_with(&features, &mut scratch, &unit.blocks, f64::NAN, &[], n, &mut outputs).0[0];
+    let own_difference = blocks.difference(&outputs, &unit.blocks, 0.0, f64::NAN);
     assert!(own_difference.abs() > 0.5, "the blocks should disagree a little: {own_difference} N");
     let run = |drift_zero: f64| {
         let correction = itire::estimator::cascade::UnitCorrection { drift_zero, ..unit.clone() };

@@ -301,21 +301,27 @@ pub struct OutputCorrection {
     pub table: Option<ResidualTable>,
 }
 
-/// Knots of a [`ResidualTable`].
+/// Load knots of a [`ResidualTable`].
 pub const RESIDUAL_KNOTS: usize = 21;
+/// Spin-rate knots of a [`ResidualTable`].
+pub const RESIDUAL_SPEEDS: usize = 3;
 
-/// What an affine correction leaves, at evenly spaced values of the
-/// corrected quantity (`x0`, `x0 + dx`, …), linear in between and held flat
-/// beyond the ends.
+/// What an affine correction leaves, over evenly spaced values of the
+/// corrected quantity (`x0`, `x0 + dx`, …) at a few wheel spin rates
+/// (`spin`, rising), linear in between and held flat beyond the ends.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ResidualTable {
     pub x0: f64,
     pub dx: f64,
-    pub residual: [f64; RESIDUAL_KNOTS],
+    /// Spin rates of the rows [rad/s].
+    pub spin: [f64; RESIDUAL_SPEEDS],
+    pub residual: [[f64; RESIDUAL_KNOTS]; RESIDUAL_SPEEDS],
 }
 
 impl ResidualTable {
-    pub fn at(&self, x: f64) -> f64 {
+    /// The residual at corrected value `x` and spin rate `spin` [rad/s]; an
+    /// unknown spin rate (NaN) reads the mean of the rows.
+    pub fn at(&self, x: f64, spin: f64) -> f64 {
         let last = (RESIDUAL_KNOTS - 1) as f64;
         let u = ((x - self.x0) / self.dx).clamp(0.0, last);
         if !u.is_finite() {
@@ -323,24 +329,33 @@ impl ResidualTable {
         }
         let i = (u as usize).min(RESIDUAL_KNOTS - 2);
         let w = u - i as f64;
-        self.residual[i] + w * (self.residual[i + 1] - self.residual[i])
+        let row = |r: &[f64; RESIDUAL_KNOTS]| r[i] + w * (r[i + 1] - r[i]);
+        if !spin.is_finite() {
+            return self.residual.iter().map(row).sum::<f64>() / RESIDUAL_SPEEDS as f64;
+        }
+        let j = self.spin[1..RESIDUAL_SPEEDS - 1].iter().take_while(|&&k| k <= spin).count();
+        let (k0, k1) = (self.spin[j], self.spin[j + 1]);
+        let v = if k1 > k0 { ((spin - k0) / (k1 - k0)).clamp(0.0, 1.0) } else { 0.0 };
+        let (a, b) = (row(&self.residual[j]), row(&self.residual[j + 1]));
+        a + v * (b - a)
     }
 }
 
 impl OutputCorrection {
     pub const IDENTITY: OutputCorrection = OutputCorrection { gain: 1.0, offset: 0.0, table: None };
-    pub fn apply(&self, y: f64) -> f64 {
+    /// The correction of `y` at wheel spin rate `spin` [rad/s] (NaN: unknown).
+    pub fn apply(&self, y: f64, spin: f64) -> f64 {
         let z = self.gain * y + self.offset;
         match &self.table {
-            Some(t) => z + t.at(z),
+            Some(t) => z + t.at(z, spin),
             None => z,
         }
     }
 
     /// Block `k`'s output `y` corrected by `corrections[k]` (identity where
     /// there is none).
-    pub(crate) fn of_block(corrections: &[OutputCorrection], k: usize, y: f64) -> f64 {
-        corrections.get(k).map_or(y, |c| c.apply(y))
+    pub(crate) fn of_block(corrections: &[OutputCorrection], k: usize, y: f64, spin: f64) -> f64 {
+        corrections.get(k).map_or(y, |c| c.apply(y, spin))
     }
 }
 
@@ -510,30 +525,35 @@ impl Cascade {
     /// Runs the blocks on one feature vector (tire frame). Returns (α, Fz,
     /// Fx, Fy) and the quality of the result.
     pub fn evaluate(&self, features: &[f64; Feature::COUNT], scratch: &mut [Scratch]) -> ([f64; 4], Quality) {
-        self.evaluate_with(features, scratch, &[], &[], self.blocks.len(), &mut [])
+        self.evaluate_with(features, scratch, &[], f64::NAN, &[], self.blocks.len(), &mut [])
     }
 
-    /// [`Self::evaluate`] with a unit's per-block output corrections.
+    /// [`Self::evaluate`] with a unit's per-block output corrections, at
+    /// wheel spin rate `spin` [rad/s] (NaN: unknown).
     pub fn evaluate_corrected(
         &self,
         features: &[f64; Feature::COUNT],
         scratch: &mut [Scratch],
         corrections: &[OutputCorrection],
+        spin: f64,
     ) -> ([f64; 4], Quality) {
-        self.evaluate_with(features, scratch, corrections, &[], self.blocks.len(), &mut [])
+        self.evaluate_with(features, scratch, corrections, spin, &[], self.blocks.len(), &mut [])
     }
 
     /// Runs the first `blocks` blocks. The reported value of block `i`'s
     /// quantity is its output corrected by `corrections[i]` (identity where
     /// there is none); later blocks read the uncorrected outputs, which are
-    /// what they were learned on. `shifts[i]` is added to block `i`'s output
-    /// before the later blocks read it, and each block's (shifted) output is
-    /// written to `outputs[i]` where there is room.
+    /// what they were learned on. `spin` [rad/s] is the wheel's spin rate the
+    /// corrections may read (NaN: unknown). `shifts[i]` is added to block
+    /// `i`'s output before the later blocks read it, and each block's
+    /// (shifted) output is written to `outputs[i]` where there is room.
+    #[allow(clippy::too_many_arguments)]
     pub fn evaluate_with(
         &self,
         features: &[f64; Feature::COUNT],
         scratch: &mut [Scratch],
         corrections: &[OutputCorrection],
+        spin: f64,
         shifts: &[f64],
         blocks: usize,
         outputs: &mut [f64],
@@ -578,7 +598,7 @@ impl Cascade {
                 _ => y,
             };
             est[q] = y;
-            reported[b.def.output as usize] = OutputCorrection::of_block(corrections, k, y);
+            reported[b.def.output as usize] = OutputCorrection::of_block(corrections, k, y, spin);
         }
         (reported, quality)
     }
@@ -662,8 +682,15 @@ impl DriftBlocks {
     /// The drifting block's output, with `unshift` added back, minus the
     /// reference's as reported, from one evaluation's block outputs and the
     /// unit's corrections.
-    pub fn difference(&self, outputs: &[f64], corrections: &[OutputCorrection], unshift: f64) -> f64 {
-        let reference = OutputCorrection::of_block(corrections, self.reference, outputs[self.reference]);
+    pub fn difference(
+        &self,
+        outputs: &[f64],
+        corrections: &[OutputCorrection],
+        unshift: f64,
+        spin: f64,
+    ) -> f64 {
+        let reference =
+            OutputCorrection::of_block(corrections, self.reference, outputs[self.reference], spin);
         (outputs[self.drifting] + unshift) - reference
     }
 }
@@ -694,11 +721,11 @@ impl OffsetDriftTracker {
 
     /// Takes the block outputs of an estimate at `instant` and the unit's
     /// span-check corrections (the reference is the Fy as reported).
-    fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection]) {
+    fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection], spin: f64) {
         let b = self.blocks;
         // The drifting block's output before this tracker's shift.
-        let difference = b.difference(outputs, corrections, self.error);
-        let reference = OutputCorrection::of_block(corrections, b.reference, outputs[b.reference]);
+        let difference = b.difference(outputs, corrections, self.error, spin);
+        let reference = OutputCorrection::of_block(corrections, b.reference, outputs[b.reference], spin);
         if !difference.is_finite() {
             return;
         }
@@ -828,16 +855,19 @@ impl WheelEstimator {
         if let Some(d) = &self.drift {
             self.shifts[d.blocks.drifting] = -d.error;
         }
+        // The wheel's spin rate, from this station's last revolution.
+        let spin = if revolution.is_finite() { std::f64::consts::TAU / revolution } else { f64::NAN };
         let (e, mut quality) = self.cascade.evaluate_with(
             &input,
             &mut self.scratch,
             &self.correction.blocks,
+            spin,
             &self.shifts,
             self.outputs.len(),
             &mut self.outputs,
         );
         if let Some(d) = &mut self.drift {
-            d.update(instant, &self.outputs, &self.correction.blocks);
+            d.update(instant, &self.outputs, &self.correction.blocks, spin);
         }
         quality.insert(flagged);
         let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
@@ -860,17 +890,23 @@ mod tests {
 
     #[test]
     fn a_residual_table_interpolates_and_holds_its_ends() {
-        let mut residual = [0.0; RESIDUAL_KNOTS];
-        residual[0] = 2.0;
-        residual[1] = 4.0;
-        residual[RESIDUAL_KNOTS - 1] = -1.0;
-        let t = ResidualTable { x0: 400.0, dx: 100.0, residual };
-        assert_eq!(t.at(450.0), 3.0, "linear between knots");
-        assert_eq!(t.at(100.0), 2.0, "flat below the first knot");
-        assert_eq!(t.at(1e6), -1.0, "flat above the last knot");
-        assert_eq!(t.at(f64::NAN), 0.0, "nothing for a missing value");
+        let mut residual = [[0.0; RESIDUAL_KNOTS]; RESIDUAL_SPEEDS];
+        residual[0][0] = 2.0;
+        residual[0][1] = 4.0;
+        residual[0][RESIDUAL_KNOTS - 1] = -1.0;
+        residual[1][0] = 6.0;
+        residual[2][0] = 12.0;
+        let t = ResidualTable { x0: 400.0, dx: 100.0, spin: [30.0, 60.0, 90.0], residual };
+        assert_eq!(t.at(450.0, 30.0), 3.0, "linear between load knots");
+        assert_eq!(t.at(100.0, 30.0), 2.0, "flat below the first load knot");
+        assert_eq!(t.at(1e6, 0.0), -1.0, "flat above the last load knot and below the first spin rate");
+        assert_eq!(t.at(400.0, 45.0), 4.0, "linear between spin rates");
+        assert_eq!(t.at(400.0, 75.0), 9.0, "in the upper interval too");
+        assert_eq!(t.at(400.0, 1e3), 12.0, "flat above the last spin rate");
+        assert_eq!(t.at(400.0, f64::NAN), 20.0 / 3.0, "an unknown spin rate reads the rows' mean");
+        assert_eq!(t.at(f64::NAN, 30.0), 0.0, "nothing for a missing value");
         let c = OutputCorrection { gain: 2.0, offset: -400.0, table: Some(t) };
-        assert_eq!(c.apply(425.0), 450.0 + 3.0, "read at the affine-corrected value");
+        assert_eq!(c.apply(425.0, 30.0), 450.0 + 3.0, "read at the affine-corrected value");
     }
 
     #[test]
