@@ -1112,6 +1112,19 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
                     .collect::<Vec<_>>()
                     .join(" / ")
             );
+            for t in c.blocks.iter().filter_map(|o| o.table.as_ref()) {
+                let last = t.x0 + (RESIDUAL_KNOTS - 1) as f64 * t.dx;
+                let rows = t.residual.iter().zip(&t.spin).map(|(r, spin)| {
+                    let (lo, hi) =
+                        r.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+                    format!("{lo:+.1} … {hi:+.1} N at {spin:.1} rad/s")
+                });
+                println!(
+                    "  Fz residual table, {:.0}–{last:.0} N: {}",
+                    t.x0,
+                    rows.collect::<Vec<_>>().join("; ")
+                );
+            }
         }
         println!("\nPacejka-fit baseline (seed Eq. 9, as its Table 2):\n\n{}", fit.to_markdown());
         eprintln!("wrote {}", axle_dir.join(MANIFEST).display());
