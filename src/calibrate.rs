@@ -786,7 +786,7 @@ pub fn score_on_rig(cascade: &Cascade, rows: &[RigRow], max_utilisation: f64) ->
 /// estimates) take out what the feature gains leave. Three speeds, because
 /// units differ in their speed sensitivity too. Last, the reported Fz gets a
 /// table of what its affine map leaves in straight running, along the load
-/// ([`fz_residual_table`]). Uses rig features only.
+/// and the wheel's spin rate ([`fz_residual_table`]). Uses rig features only.
 pub fn span_check(
     tire: &crate::tire::TireParams,
     sensor: &SensorConfig,
@@ -837,7 +837,6 @@ pub fn span_check(
     };
     let master = run_unit("rig", &conditions, 10_000);
     let car = run_unit(unit, &conditions, 10_000);
-    let run = |conditions: &[RigCondition], first_index: usize| run_unit(unit, conditions, first_index);
     let mut c = UnitCorrection::identity(unit);
     for (i, gain) in c.gain.iter_mut().enumerate() {
         let (num, den) = master
@@ -882,7 +881,7 @@ pub fn span_check(
     if let Some(d) = cascade.drift_blocks() {
         c.drift_zero = drift_zero(cascade, &c, d, &car);
     }
-    fz_residual_table(cascade, &mut c, &defs, &conditions_at(pressure_bar), &run);
+    fz_residual_table(cascade, &mut c, &defs, &run_unit(unit, &conditions_at(pressure_bar), 20_000));
     c
 }
 
@@ -914,21 +913,15 @@ fn conditions_at(pressure_bar: f64) -> Vec<RigCondition> {
 }
 
 /// Adds to the reported Fz's correction a table of what it leaves in
-/// straight running on the rig: the applied load minus the corrected
-/// estimate, per load and speed, read at the corrected estimate and the
-/// wheel's spin rate (the spin rates of the rows: their means over the loads).
-fn fz_residual_table(
-    cascade: &Cascade,
-    c: &mut UnitCorrection,
-    defs: &[BlockDef],
-    conditions: &[RigCondition],
-    run: &dyn Fn(&[RigCondition], usize) -> Vec<RigRow>,
-) {
+/// straight running on the rig (`rows`, the unit at [`conditions_at`]): the
+/// applied load minus the corrected estimate, per load and speed, read at the
+/// corrected estimate and the wheel's spin rate (the spin rates of the rows:
+/// their means over the loads).
+fn fz_residual_table(cascade: &Cascade, c: &mut UnitCorrection, defs: &[BlockDef], rows: &[RigRow]) {
     let Some(k) = (0..defs.len()).rev().find(|&i| is_reported(defs, i) && defs[i].output == Quantity::Fz)
     else {
         return;
     };
-    let rows = run(conditions, 20_000);
     let mut scratch = cascade.scratches();
     let mut residual = [[0.0; RESIDUAL_KNOTS]; RESIDUAL_SPEEDS];
     let mut spin = [0.0; RESIDUAL_SPEEDS];
