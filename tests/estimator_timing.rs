@@ -1,5 +1,5 @@
 //! The in-loop estimator's timing: every estimate is dated at the newest
-//! instant all its features have reached (peaks at the patch-centre crossing,
+//! instant all its features have reached (each at the instant it was read,
 //! offsets at their window), newer readings are interpolated back to it, and a
 //! station that stops reporting no longer holds the estimates back.
 
