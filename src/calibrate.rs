@@ -799,7 +799,7 @@ pub fn span_check(
     // slip ratios of ±0.02 here, outside both, had put the fits where the
     // cascade extrapolates (in-loop Fz geometric mean 0.065 against 0.058).
     let mut conditions = Vec::new();
-    for speed_kmh in [30.0, 55.0, 80.0] {
+    for speed_kmh in SPAN_CHECK_SPEEDS_KMH {
         for fz in [500.0, 1000.0, 1500.0, 2000.0] {
             for (alpha_deg, kappa) in [
                 (-2.0, 0.0),
@@ -881,7 +881,7 @@ pub fn span_check(
     if let Some(d) = cascade.drift_blocks() {
         c.drift_zero = drift_zero(cascade, &c, d, &car);
     }
-    fz_residual_table(cascade, &mut c, &defs, &run_unit(unit, &conditions_at(pressure_bar), 20_000));
+    fz_residual_table(cascade, &mut c, &defs, &run_unit(unit, &fz_table_conditions(pressure_bar), 20_000));
     c
 }
 
@@ -891,14 +891,14 @@ pub fn span_check(
 /// affine map cannot take out.
 const FZ_TABLE_FIRST: f64 = 400.0;
 const FZ_TABLE_STEP: f64 = 100.0;
-/// Speeds of the table's rows [km/h].
-const FZ_TABLE_SPEEDS: [f64; RESIDUAL_SPEEDS] = [30.0, 55.0, 80.0];
+/// Speeds of the span check's conditions [km/h], and of the Fz table's rows.
+const SPAN_CHECK_SPEEDS_KMH: [f64; RESIDUAL_SPEEDS] = [30.0, 55.0, 80.0];
 
 /// The table's rig conditions: straight running at every knot's load and speed.
-fn conditions_at(pressure_bar: f64) -> Vec<RigCondition> {
+fn fz_table_conditions(pressure_bar: f64) -> Vec<RigCondition> {
     let mut out = Vec::new();
     for k in 0..RESIDUAL_KNOTS {
-        for speed_kmh in FZ_TABLE_SPEEDS {
+        for speed_kmh in SPAN_CHECK_SPEEDS_KMH {
             out.push(RigCondition {
                 pressure_bar,
                 fz: FZ_TABLE_FIRST + k as f64 * FZ_TABLE_STEP,
@@ -913,7 +913,7 @@ fn conditions_at(pressure_bar: f64) -> Vec<RigCondition> {
 }
 
 /// Adds to the reported Fz's correction a table of what it leaves in
-/// straight running on the rig (`rows`, the unit at [`conditions_at`]): the
+/// straight running on the rig (`rows`, the unit at [`fz_table_conditions`]): the
 /// applied load minus the corrected estimate, per load and speed, read at the
 /// corrected estimate and the wheel's spin rate (the spin rates of the rows:
 /// their means over the loads).
@@ -925,7 +925,7 @@ fn fz_residual_table(cascade: &Cascade, c: &mut UnitCorrection, defs: &[BlockDef
     let mut scratch = cascade.scratches();
     let mut residual = [[0.0; RESIDUAL_KNOTS]; RESIDUAL_SPEEDS];
     let mut spin = [0.0; RESIDUAL_SPEEDS];
-    // Rows come load by load, each at every speed (conditions_at).
+    // Rows come load by load, each at every speed (fz_table_conditions).
     for (i, r) in rows.iter().enumerate() {
         let (load, speed) = (i / RESIDUAL_SPEEDS, i % RESIDUAL_SPEEDS);
         let (e, _) = cascade.evaluate_corrected(&c.features(&r.features), &mut scratch, &c.blocks, r.spin);
