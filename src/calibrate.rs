@@ -8,6 +8,7 @@
 //! features. Nothing from the runs that are later scored.
 
 use crate::error::{Error, Result, write_atomic};
+use crate::estimator::align::FeatureWalk;
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
     Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, Manifest, OutputCorrection,
@@ -620,6 +621,7 @@ pub fn learn_cascade(
                 blocks: blocks.clone(),
                 unit_corrections: Vec::new(),
                 baseline: None,
+                feature_walk: None,
             };
             let c = Cascade::from_parts(partial, defs.clone())?;
             let mut sc = c.scratches();
@@ -697,6 +699,7 @@ pub fn learn_cascade(
         blocks,
         unit_corrections: Vec::new(),
         baseline: None,
+        feature_walk: FeatureWalk::from_rig(rows),
     };
     // Held-out check (upstream estimates, not truth): each block's row scores
     // the cascade up to it, the whole cascade gives the final figures.

@@ -27,15 +27,15 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.195, 0.141, 1.09, 0.21]),
-    ("50", [0.0828, 0.0618, 0.541, 0.0786]),
-    ("80", [0.0668, 0.0287, 0.339, 0.0406]),
+    ("30", [0.171, 0.138, 1.03, 0.185]),
+    ("50", [0.0706, 0.0618, 0.512, 0.0681]),
+    ("80", [0.0668, 0.0287, 0.323, 0.0406]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [
-    ("30", [0.524, 0.27, 26.5, 0.491]),
-    ("50", [0.157, 0.607, 20.7, 0.16]),
-    ("80", [0.34, 0.179, 8.55, 0.0774]),
+    ("30", [0.517, 0.27, 25.4, 0.483]),
+    ("50", [0.157, 0.587, 17.4, 0.16]),
+    ("80", [0.34, 0.172, 6.15, 0.0774]),
 ];
 
 /// Cells of a report above their regression limits.

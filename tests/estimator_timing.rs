@@ -2,15 +2,28 @@
 //! instant all its features have reached (each at the instant it was read,
 //! offsets at their window), newer readings are interpolated back to it, and a
 //! station that stops reporting no longer holds the estimates back.
+//! (`align.rs` tests what the feature walk adds to the straight lines.)
 
 use itire::estimator::cascade::{Cascade, WheelEstimator};
 use itire::scenario::default_vehicle_path;
-use itire::types::{Feature, Features, Quality, Wheel};
+use itire::types::{Estimate, Feature, Features, Quality, Wheel};
 use std::sync::Arc;
 
-fn cascade() -> Arc<Cascade> {
+fn load() -> Cascade {
     let dir = default_vehicle_path().parent().unwrap().join("f3/estimator/front");
-    Arc::new(Cascade::load(&dir).expect("the built-in front estimator"))
+    Cascade::load(&dir).expect("the built-in front estimator")
+}
+
+fn cascade() -> Arc<Cascade> {
+    Arc::new(load())
+}
+
+/// The same estimator aligning each feature on the line between its own readings.
+fn cascade_on_lines() -> Arc<Cascade> {
+    let mut c = load();
+    assert!(c.manifest.feature_walk.is_some(), "the built-in estimator has a feature walk");
+    c.manifest.feature_walk = None;
+    Arc::new(c)
 }
 
 /// Straight running at 80 km/h on the front-left tire (values of a run's
@@ -70,13 +83,11 @@ fn estimates_are_dated_at_the_newest_common_instant() {
     assert!((released - (t1 + GAP)).abs() < 1e-12 && (instant - (t1 - LAG)).abs() < 1e-12);
 }
 
-#[test]
-fn features_read_after_the_instant_are_interpolated_back_to_it() {
-    // Two estimators: one sees the features growing linearly in time, the
-    // other sees them constant at the value the ramp has at the estimate's
-    // instant. Interpolation makes the two estimates equal.
+/// The estimate of features ramping linearly in time, and the estimate of
+/// the features held at the ramp's value at the first one's instant.
+fn ramp_and_frozen(cascade: &Arc<Cascade>) -> (Estimate, Estimate) {
     let ramp = |t: f64| 1.0 + 0.02 * t;
-    let mut moving = WheelEstimator::new(cascade(), Wheel::L1);
+    let mut moving = WheelEstimator::new(cascade.clone(), Wheel::L1);
     let mut last = None;
     for k in 0..4 {
         let t1 = 0.1 + k as f64 * REV;
@@ -94,18 +105,32 @@ fn features_read_after_the_instant_are_interpolated_back_to_it() {
         }
     }
     let e = last.expect("estimates");
-    let mut frozen = WheelEstimator::new(cascade(), Wheel::L1);
+    let mut frozen = WheelEstimator::new(cascade.clone(), Wheel::L1);
     let mut reference = None;
     // A revolution before as well, so that it measures the same spin rate.
     for (st, t) in [(1, e.t - REV), (0, e.t - REV), (1, e.t), (0, e.t)] {
         let f = Features { t_offset: t, ..passage(st, t, 0.0, ramp(e.t)) };
         reference = frozen.consume(&f).or(reference);
     }
-    let r = reference.expect("a reference estimate");
-    // Not α: it reads the offsets' Fy after the drift tracker, whose state
-    // depends on the estimates before (the frozen estimator has had one).
-    for (a, b, what) in [(e.fz, r.fz, "Fz"), (e.fy, r.fy, "Fy"), (e.fx, r.fx, "Fx")] {
-        assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{what}: {a} interpolated vs {b} at the instant");
+    (e, reference.expect("a reference estimate"))
+}
+
+#[test]
+fn features_read_after_the_instant_are_interpolated_back_to_it() {
+    // On straight lines the two estimates are equal. The walk reads every
+    // feature's three readings and how the features moved together on the
+    // rig, which is not this ramp: it comes within 0.1 N (the ramp moves Fz
+    // by 1.7 N per revolution; measured: 0.04 N).
+    for (cascade, newtons, how) in [(cascade_on_lines(), None, "lines"), (cascade(), Some(0.1), "walk")] {
+        let (e, r) = ramp_and_frozen(&cascade);
+        // Not α: it reads the offsets' Fy after the drift tracker, whose state
+        // depends on the estimates before (the frozen estimator has had one).
+        for (a, b, what) in [(e.fz, r.fz, "Fz"), (e.fy, r.fy, "Fy"), (e.fx, r.fx, "Fx")] {
+            assert!(
+                (a - b).abs() <= newtons.unwrap_or(1e-6 * b.abs().max(1.0)),
+                "{how}, {what}: {a} interpolated vs {b} at the instant"
+            );
+        }
     }
 }
 

@@ -13,6 +13,7 @@
 //! right-side tire is mounted mirrored, so its lateral quantities (α, Fy) come
 //! out with the opposite sign in the car's ISO-W frame.
 
+use super::align::{FeatureWalk, Reading};
 use super::baseline::PacejkaFit;
 use super::fuzzy::{self, Engine, EngineDef, Scratch};
 use crate::error::{Error, InputError, Result, write_atomic};
@@ -269,6 +270,10 @@ pub struct Manifest {
     pub unit_corrections: Vec<UnitCorrection>,
     /// The Pacejka-fit baseline (seed Eq. 9) fitted to the same rig data.
     pub baseline: Option<PacejkaFit>,
+    /// How the features move together, for aligning them to one instant;
+    /// without it each feature is drawn on the line between its readings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feature_walk: Option<FeatureWalk>,
 }
 
 /// How one car tire's readings map onto the calibration tire's: one gain
@@ -604,31 +609,44 @@ impl Cascade {
     }
 }
 
-/// A feature's two newest readings, each at the instant it stands for.
+/// A feature's newest readings, each at the instant it stands for.
 #[derive(Debug, Clone, Copy)]
 struct FeatureTrack {
-    /// [older, newer] instants [s]; NaN until seen.
-    t: [f64; 2],
-    v: [f64; 2],
+    /// Instants [s], oldest first; NaN until seen.
+    t: [f64; TRACK_LEN],
+    v: [f64; TRACK_LEN],
 }
 
+/// Readings kept per feature. The feature walk reads them all (three gave
+/// α, Fz and Fy 0.001–0.004 lower geometric means than two; four, the same
+/// as three); the straight line reads the newest two.
+const TRACK_LEN: usize = 3;
+
 impl FeatureTrack {
-    const EMPTY: FeatureTrack = FeatureTrack { t: [f64::NAN; 2], v: [f64::NAN; 2] };
+    const EMPTY: FeatureTrack = FeatureTrack { t: [f64::NAN; TRACK_LEN], v: [f64::NAN; TRACK_LEN] };
 
     fn push(&mut self, t: f64, v: f64) {
-        self.t = [self.t[1], t];
-        self.v = [self.v[1], v];
+        self.t.rotate_left(1);
+        self.v.rotate_left(1);
+        self.t[TRACK_LEN - 1] = t;
+        self.v[TRACK_LEN - 1] = v;
     }
 
-    /// The value at `tau`: interpolated between the two readings when `tau`
-    /// lies between them, else the newer one.
+    /// The newest reading: (instant, value).
+    fn newest(&self) -> (f64, f64) {
+        (self.t[TRACK_LEN - 1], self.v[TRACK_LEN - 1])
+    }
+
+    /// The value at `tau`: on the line between the two newest readings when
+    /// `tau` lies between them, else the newest one.
     fn at(&self, tau: f64) -> f64 {
-        let [t0, t1] = self.t;
+        let (t0, v0) = (self.t[TRACK_LEN - 2], self.v[TRACK_LEN - 2]);
+        let (t1, v1) = self.newest();
         if t0.is_finite() && tau < t1 && t1 > t0 {
             let w = ((tau - t0) / (t1 - t0)).clamp(0.0, 1.0);
-            self.v[0] + w * (self.v[1] - self.v[0])
+            v0 + w * (v1 - v0)
         } else {
-            self.v[1]
+            v1
         }
     }
 }
@@ -814,6 +832,26 @@ impl WheelEstimator {
         if period.is_finite() && period > 0.0 { period } else { f64::INFINITY }
     }
 
+    /// Every feature at `instant`: from the walk over all kept readings when
+    /// the calibration has one, else on each feature's own line.
+    fn aligned(&self, instant: f64) -> [f64; Feature::COUNT] {
+        let linear = std::array::from_fn(|i| self.tracks[i].at(instant));
+        let Some(walk) = &self.cascade.manifest.feature_walk else {
+            return linear;
+        };
+        let mut readings = [Reading { t: 0.0, feature: 0, value: 0.0 }; Feature::COUNT * TRACK_LEN];
+        let mut n = 0;
+        for (feature, track) in self.tracks.iter().enumerate() {
+            for (&t, &value) in track.t.iter().zip(&track.v) {
+                if t.is_finite() && value.is_finite() {
+                    readings[n] = Reading { t, feature, value };
+                    n += 1;
+                }
+            }
+        }
+        walk.at(&mut readings[..n], instant, &linear)
+    }
+
     /// Takes one passage; returns an estimate for a new instant once every
     /// feature has been seen.
     pub fn consume(&mut self, f: &Features) -> Option<Estimate> {
@@ -831,14 +869,14 @@ impl WheelEstimator {
         } else {
             flagged.insert(Quality::FAULT);
         }
-        if self.tracks.iter().any(|tr| !tr.v[1].is_finite()) {
+        if self.tracks.iter().any(|tr| !tr.newest().1.is_finite()) {
             return None;
         }
         let horizon = f.t - LIVE_REVOLUTIONS * revolution;
-        let live: [bool; Feature::COUNT] = std::array::from_fn(|i| self.tracks[i].t[1] >= horizon);
+        let live: [bool; Feature::COUNT] = std::array::from_fn(|i| self.tracks[i].newest().0 >= horizon);
         let instant = (0..Feature::COUNT)
             .filter(|&i| live[i])
-            .map(|i| self.tracks[i].t[1])
+            .map(|i| self.tracks[i].newest().0)
             .fold(f64::INFINITY, f64::min);
         if !instant.is_finite() || instant <= self.last_instant {
             return None;
@@ -847,7 +885,7 @@ impl WheelEstimator {
         if live.iter().any(|&l| !l) {
             flagged.insert(Quality::STALE);
         }
-        let aligned: [f64; Feature::COUNT] = std::array::from_fn(|i| self.tracks[i].at(instant));
+        let aligned = self.aligned(instant);
         let input = match self.shuffle {
             Some(p) => std::array::from_fn(|i| aligned[p[i]]),
             None => aligned,

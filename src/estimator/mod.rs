@@ -2,6 +2,7 @@
 //! rule learning, `.fis` / `.fll` I/O and the Pacejka-fit baseline. It sees
 //! `Features` and its own calibration files only: never any truth.
 
+pub mod align;
 pub mod baseline;
 pub mod cascade;
 pub mod cli;
