@@ -55,9 +55,8 @@ pub struct Reading {
 const OWN_STEP_SHARE: f64 = 0.5;
 
 /// The time the features take to move by their spread across the rig's
-/// conditions [s]. Against the readings' noise (a few µε² against ~10⁵ µε²
-/// of spread) any value from 0.01 to 10 s gives the same alignment within
-/// 0.001 in every geometric mean.
+/// conditions [s]. Only its ratio to the readings' noise shapes the
+/// alignment, and that was chosen with [`CAR_READING_NOISE`].
 const WALK_TIME_S: f64 = 1.0;
 
 /// A reading in the car is noisier than on the rig: between the readings the
