@@ -233,3 +233,25 @@ fn the_front_rear_peak_ratio_tracks_fx() {
     let line = itire::fit::fit(&["fx"], &fx, None, &x, 1).unwrap();
     assert!(line.r2 > 0.99, "R² {}", line.r2);
 }
+
+#[test]
+fn a_manifest_with_a_broken_feature_walk_is_refused_naming_it() {
+    let builtin = default_vehicle_path().parent().unwrap().join("f3/estimator/front");
+    let dir = std::env::temp_dir().join(format!("itire-walk-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, bytes) in files_in(&builtin) {
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+    let path = dir.join("manifest.json");
+    let mut manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    manifest["feature_walk"]["noise"][0] = serde_json::json!(-1.0);
+    std::fs::write(&path, serde_json::to_vec(&manifest).unwrap()).unwrap();
+    let message = match Cascade::load(&dir) {
+        Ok(_) => panic!("a negative reading noise was accepted"),
+        Err(e) => e.to_string(),
+    };
+    std::fs::remove_dir_all(&dir).unwrap();
+    for part in ["manifest.json", "feature_walk", "noise[0]"] {
+        assert!(message.contains(part), "{part:?} missing from: {message}");
+    }
+}

@@ -122,6 +122,29 @@ impl FeatureWalk {
             .then_some(FeatureWalk { step, noise })
     }
 
+    /// Checks a walk read from a file: the step a finite symmetric matrix
+    /// with a positive diagonal, every reading's noise finite and positive.
+    pub fn validate(&self) -> Result<(), String> {
+        for i in 0..N {
+            if !(self.step[i][i].is_finite() && self.step[i][i] > 0.0) {
+                return Err(format!("step[{i}][{i}] must be finite and > 0, found {}", self.step[i][i]));
+            }
+            if !(self.noise[i].is_finite() && self.noise[i] > 0.0) {
+                return Err(format!("noise[{i}] must be finite and > 0, found {}", self.noise[i]));
+            }
+            for j in 0..i {
+                let (a, b) = (self.step[i][j], self.step[j][i]);
+                let scale = (self.step[i][i] * self.step[j][j]).sqrt();
+                if !a.is_finite() || (a - b).abs() > 1e-9 * scale {
+                    return Err(format!(
+                        "step must be symmetric: step[{i}][{j}] = {a}, step[{j}][{i}] = {b}"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The features at `tau` from `readings` on both sides of it (sorted in
     /// place); `fallback` (the straight lines) where the walk cannot say.
     pub fn at(&self, readings: &mut [Reading], tau: f64, fallback: &[f64; N]) -> [f64; N] {
@@ -276,6 +299,20 @@ mod tests {
         assert!((x[0] - 10.0).abs() < 1e-6, "OSx is read at the instant: {}", x[0]);
         assert!(x[1] > 19.0 && x[1] <= 20.0 + 1e-6, "OSy1 follows OSx's step: {}", x[1]);
         assert!((x[2] - 15.0).abs() < 1e-6, "OSy2 moves alone: {}", x[2]);
+    }
+
+    #[test]
+    fn a_walk_from_a_file_is_checked() {
+        assert!(walk(true).validate().is_ok());
+        let mut w = walk(true);
+        w.noise[3] = -1.0;
+        assert!(w.validate().unwrap_err().contains("noise[3]"));
+        let mut w = walk(true);
+        w.step[1][0] = 0.0;
+        assert!(w.validate().unwrap_err().contains("symmetric"));
+        let mut w = walk(false);
+        w.step[5][5] = f64::NAN;
+        assert!(w.validate().unwrap_err().contains("step[5][5]"));
     }
 
     #[test]

@@ -467,6 +467,9 @@ impl Cascade {
             .map_err(|e| InputError::new(&path, format!("cannot read: {e}")))?;
         let manifest: Manifest = serde_json::from_str(&text)
             .map_err(|e| InputError::new(&path, format!("not a cascade manifest: {e}")).at_line(e.line()))?;
+        if let Some(walk) = &manifest.feature_walk {
+            walk.validate().map_err(|m| InputError::new(&path, m).field("feature_walk"))?;
+        }
         // The blocks parse in parallel (a learned block is ~0.7 MB of text).
         use rayon::prelude::*;
         let defs = manifest
