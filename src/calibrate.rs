@@ -1075,6 +1075,9 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             );
         }
         println!("{}", learned.report);
+        if let Some(w) = &learned.manifest.feature_walk {
+            println!("{}", w.summary());
+        }
         if let Some((n, [all, below_peak])) = &off_grid {
             let e = |acc: &[ErrorAccumulator; 4]| {
                 Quantity::ALL.map(|q| format!("{:.4}", acc[q as usize].normalized_error())).join(" / ")

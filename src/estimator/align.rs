@@ -122,6 +122,33 @@ impl FeatureWalk {
             .then_some(FeatureWalk { step, noise })
     }
 
+    /// Two lines for a calibration report: each feature's step and reading
+    /// noise, and how strongly the offsets and the peaks move together.
+    pub fn summary(&self) -> String {
+        let sd = |v: f64| v.sqrt();
+        let per_feature = Feature::ALL
+            .iter()
+            .map(|f| {
+                let i = f.index();
+                format!("{} {:.0} / {:.1}", f.name(), sd(self.step[i][i]), sd(self.noise[i]))
+            })
+            .collect::<Vec<_>>()
+            .join(", ");
+        let corr = |a: Feature, b: Feature| {
+            let (i, j) = (a.index(), b.index());
+            self.step[i][j] / (self.step[i][i] * self.step[j][j]).sqrt()
+        };
+        format!(
+            "Feature walk (aligns the features to each estimate's instant in the loop): step σ per √s / \
+             reading σ [µε]: {per_feature}.\nStep correlations (own share {OWN_STEP_SHARE} included): \
+             OSx–OSy1 {:+.2}, OSx–OSy2 {:+.2}, εy1f–εy2f {:+.2}, OSy2–εy2f {:+.2}.\n",
+            corr(Feature::OSx, Feature::OSy1),
+            corr(Feature::OSx, Feature::OSy2),
+            corr(Feature::Ey1f, Feature::Ey2f),
+            corr(Feature::OSy2, Feature::Ey2f),
+        )
+    }
+
     /// Checks a walk read from a file: the step a finite symmetric matrix
     /// with a positive diagonal, every reading's noise finite and positive.
     pub fn validate(&self) -> Result<(), String> {
