@@ -620,9 +620,10 @@ struct FeatureTrack {
     v: [f64; TRACK_LEN],
 }
 
-/// Readings kept per feature. The feature walk reads them all (three gave
-/// α, Fz and Fy 0.001–0.004 lower geometric means than two; four, the same
-/// as three); the straight line reads the newest two.
+/// Readings kept per feature. The feature walk reads them all (in a walk of
+/// the offsets alone, three gave α, Fz and Fy geometric means 0.0007–0.0013
+/// lower than two; in the whole walk four gave the same as three); the
+/// straight line reads the newest two.
 const TRACK_LEN: usize = 3;
 
 impl FeatureTrack {
@@ -770,8 +771,8 @@ impl OffsetDriftTracker {
 /// 123.75° apart and a station's offsets are read before its peaks, so the
 /// newest readings of the eight features describe different instants. Each
 /// passage dates the estimate at the newest instant that every live feature
-/// has reached, and the features read after it are interpolated back to it:
-/// the inputs of a block are of one instant (the estimate arrives up to one
+/// has reached, and the features read after it are aligned back to it (by
+/// the calibration's feature walk, [`super::align`]): the inputs of a block are of one instant (the estimate arrives up to one
 /// station gap later than that instant).
 pub struct WheelEstimator {
     cascade: Arc<Cascade>,
