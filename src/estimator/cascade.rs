@@ -711,9 +711,12 @@ impl DriftBlocks {
         unshift: f64,
         spin: f64,
     ) -> f64 {
-        let reference =
-            OutputCorrection::of_block(corrections, self.reference, outputs[self.reference], spin);
-        (outputs[self.drifting] + unshift) - reference
+        (outputs[self.drifting] + unshift) - self.reported_reference(outputs, corrections, spin)
+    }
+
+    /// The reference Fy as reported (after the unit's correction).
+    pub fn reported_reference(&self, outputs: &[f64], corrections: &[OutputCorrection], spin: f64) -> f64 {
+        OutputCorrection::of_block(corrections, self.reference, outputs[self.reference], spin)
     }
 }
 
@@ -745,9 +748,9 @@ impl OffsetDriftTracker {
     /// span-check corrections (the reference is the Fy as reported).
     fn update(&mut self, instant: f64, outputs: &[f64], corrections: &[OutputCorrection], spin: f64) {
         let b = self.blocks;
-        // The drifting block's output before this tracker's shift.
-        let difference = b.difference(outputs, corrections, self.error, spin);
-        let reference = OutputCorrection::of_block(corrections, b.reference, outputs[b.reference], spin);
+        let reference = b.reported_reference(outputs, corrections, spin);
+        // The drifting block's output before this tracker's shift, minus the reference.
+        let difference = (outputs[b.drifting] + self.error) - reference;
         if !difference.is_finite() {
             return;
         }
