@@ -582,7 +582,7 @@ pub fn learn_cascade(
     doe: serde_json::Value,
     preset: &str,
 ) -> Result<Learned> {
-    let usable: Vec<&RigRow> = rows.iter().filter(|r| r.features.iter().all(|v| v.is_finite())).collect();
+    let usable: Vec<&RigRow> = rows.iter().filter(|r| r.has_every_feature()).collect();
     let mut train: Vec<&RigRow> = Vec::new();
     let mut test: Vec<&RigRow> = Vec::new();
     for (i, r) in usable.iter().enumerate() {
@@ -761,7 +761,7 @@ pub fn learn_cascade(
 /// Normalized errors of a cascade on rig rows (α, Fz, Fx, Fy): all rows, and
 /// those below the force peak (where α is observable).
 pub fn score_on_rig(cascade: &Cascade, rows: &[RigRow], max_utilisation: f64) -> [[ErrorAccumulator; 4]; 2] {
-    let usable: Vec<&RigRow> = rows.iter().filter(|r| r.features.iter().all(|v| v.is_finite())).collect();
+    let usable: Vec<&RigRow> = rows.iter().filter(|r| r.has_every_feature()).collect();
     let mut scratch = cascade.scratches();
     let mut acc = [[ErrorAccumulator::default(); 4]; 2];
     for r in &usable {
@@ -951,7 +951,7 @@ fn drift_zero(cascade: &Cascade, c: &UnitCorrection, d: DriftBlocks, car: &[RigR
     let mut n = 0usize;
     let mut sum = 0.0;
     for u in car.iter().filter(|u| u.condition.alpha_deg == 0.0 && u.condition.kappa == 0.0) {
-        if !u.features.iter().all(|v| v.is_finite()) {
+        if !u.has_every_feature() {
             continue;
         }
         cascade.evaluate_with(

@@ -134,6 +134,13 @@ pub struct RigRow {
     pub passages: usize,
 }
 
+impl RigRow {
+    /// Every feature was read at this condition (none is NaN).
+    pub fn has_every_feature(&self) -> bool {
+        self.features.iter().all(|v| v.is_finite())
+    }
+}
+
 /// Rig settings.
 #[derive(Debug, Clone)]
 pub struct RigSettings {

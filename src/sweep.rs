@@ -401,9 +401,8 @@ pub fn to_markdown(r: &SweepReport) -> String {
         "## Table 1 — normalized error E = ε/σ of the fuzzy estimator (ours / seed)\n\n\
          Scored at the estimates' instants: each estimate against the truth at the instant its features describe \
          (each tensile peak where it was read, εx at the patch-centre crossing, offsets at the middle of their \
-         window, newer readings aligned back to it by the feature walk or on straight lines); the estimator releases it up to one gauge-station gap \
-         later; \
-         sensor preset `{}`, seed {}. α in the ISO-W convention (tan α = Vcy/|Vcx|).\n",
+         window, newer readings aligned back to it by the feature walk or on straight lines); the estimator \
+         releases it up to one gauge-station gap later; sensor preset `{}`, seed {}. α in the ISO-W convention (tan α = Vcy/|Vcx|).\n",
         r.sensor_preset, r.seed
     );
     if !r.estimator.is_empty() {

@@ -79,7 +79,7 @@ impl FeatureWalk {
     /// None when the rows do not span every feature.
     pub fn from_rig(rows: &[RigRow]) -> Option<FeatureWalk> {
         let mut groups: BTreeMap<(u64, u64), Vec<&RigRow>> = BTreeMap::new();
-        for r in rows.iter().filter(|r| r.features.iter().all(|v| v.is_finite())) {
+        for r in rows.iter().filter(|r| r.has_every_feature()) {
             groups
                 .entry((r.condition.pressure_bar.to_bits(), r.condition.speed_kmh.to_bits()))
                 .or_default()

@@ -775,8 +775,9 @@ impl OffsetDriftTracker {
 /// newest readings of the eight features describe different instants. Each
 /// passage dates the estimate at the newest instant that every live feature
 /// has reached, and the features read after it are aligned back to it (by
-/// the calibration's feature walk, [`super::align`]): the inputs of a block are of one instant (the estimate arrives up to one
-/// station gap later than that instant).
+/// the calibration's feature walk, [`super::align`]): the inputs of a block
+/// are of one instant (the estimate arrives up to one station gap later than
+/// that instant).
 pub struct WheelEstimator {
     cascade: Arc<Cascade>,
     wheel: Wheel,
