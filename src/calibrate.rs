@@ -236,10 +236,14 @@ impl CascadeSettings {
             // still grows by 6–8 % from 3.5° to 5°, enough to read α from.
             // The α block's grid is finest along F̂y/F̂z, where α bends most
             // (near each load's peak); OSx only corrects it (3 terms).
+            // Fx, read from the peaks' front/rear asymmetry, gets a finer grid
+            // where the peaks are resolved (FX_TERMS_RESOLVED_PEAKS).
             Architecture::Itire | Architecture::ItireOffsets => blocks
                 .map(|d| {
                     let terms = if d.output == Quantity::Alpha {
                         [35, 25, 3][..d.inputs.len()].to_vec()
+                    } else if d.output == Quantity::Fx && architecture == Architecture::Itire {
+                        vec![FX_TERMS_RESOLVED_PEAKS; d.inputs.len()]
                     } else {
                         uniform(&d)
                     };
@@ -260,6 +264,17 @@ impl Default for CascadeSettings {
         Self::new(Architecture::Seed)
     }
 }
+
+/// Terms per input of the `itire` Fx block (εy1f, εy1r, εy2f, εy2r). Over the
+/// DOE's slip ratios Fx moves the front and rear peaks apart by about
+/// ±130 µε, a quarter of the 9-term spacing (536 µε): one cell's corners
+/// carry Fx's whole swing and its change with the load. On the rig, Fx held
+/// out / off the grid, front and rear tire: 9 terms 0.026 / 0.024 and 0.025 /
+/// 0.023; 11: 0.022 / 0.020 and 0.022 / 0.020; 13: 0.020 / 0.020 and 0.0195 /
+/// 0.0205; 15: 0.019 / 0.022 and 0.018 / 0.023 (between the levels it fits
+/// noise). At 1 kHz (`itire-offsets`) a few samples resolve the asymmetry and
+/// 13 terms were worse (off the grid 0.2136 → 0.2150): 9 there.
+const FX_TERMS_RESOLVED_PEAKS: usize = 13;
 
 /// The seed's rule count per block output (its Figure 9), for comparison.
 fn seed_rules(q: Quantity) -> usize {
