@@ -121,7 +121,10 @@ const DRIFT_EVERY: u64 = 256;
 #[inline(always)]
 fn quantize(y: f64, inv_lsb: f64, lo: i64, hi: i64) -> i64 {
     let x = y * inv_lsb;
-    let c = (x + if x >= 0.0 { 0.5 } else { -0.5 }) as i64;
+    // Half away from zero. copysign, not a branch on the sign: the reading
+    // is noise about zero between the passages, where a branch on its sign
+    // is mispredicted half the time. (At x = −0.0 or NaN both give code 0.)
+    let c = (x + 0.5f64.copysign(x)) as i64;
     c.clamp(lo, hi)
 }
 
