@@ -1,4 +1,4 @@
-//! Timing of the largest learned block (4 inputs, 9×9×9×9 terms, a few
+//! Timing of a learned 4-input block (9×9×9×9 terms as the Fz and Fy blocks; a few
 //! hundred rules, 17 output terms) with the exact centroid, against
 //! `fuzzylite benchmark` on the same engine exported with `Centroid 100`.
 //! Ignored by default (timings on a shared machine); run with
