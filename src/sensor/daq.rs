@@ -556,3 +556,35 @@ impl Daq {
         (spike, missing, forced)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Half away from zero by a branch on the sign, as the ADC rounded before.
+    fn quantize_branching(y: f64, inv_lsb: f64, lo: i64, hi: i64) -> i64 {
+        let x = y * inv_lsb;
+        ((x + if x >= 0.0 { 0.5 } else { -0.5 }) as i64).clamp(lo, hi)
+    }
+
+    #[test]
+    fn quantize_rounds_half_away_from_zero_and_clips() {
+        let (inv, lo, hi) = (1.0 / 0.3, -32_768, 32_767);
+        let mut values = vec![0.0, -0.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e12, -1e12];
+        for k in -40..=40 {
+            let x = k as f64 * 0.5;
+            for d in [-1e-12, 0.0, 1e-12] {
+                values.push((x + d) * 0.3);
+            }
+        }
+        let mut r = Rng::derive(7, "quantize");
+        values.extend((0..10_000).map(|_| 3.0 * fast_normal(&mut r)));
+        for y in values {
+            assert_eq!(quantize(y, inv, lo, hi), quantize_branching(y, inv, lo, hi), "y = {y}");
+        }
+        assert_eq!(quantize(0.15, 1.0 / 0.3, lo, hi), 1);
+        assert_eq!(quantize(-0.15, 1.0 / 0.3, lo, hi), -1);
+        assert_eq!(quantize(1e9, inv, lo, hi), hi);
+        assert_eq!(quantize(-1e9, inv, lo, hi), lo);
+    }
+}
