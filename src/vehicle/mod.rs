@@ -223,6 +223,11 @@ impl Vehicle {
         // default, cost a third of the vehicle's time and changed the sweep's
         // errors in the third digit).
         world.integration_parameters.num_solver_iterations = 1;
+        // Nor any position error to stabilize or collider to sweep for CCD:
+        // without those passes a step runs 3 % fewer instructions (callgrind),
+        // with bit-identical results.
+        world.integration_parameters.num_internal_stabilization_iterations = 0;
+        world.integration_parameters.max_ccd_substeps = 0;
         let mass = MassProperties::new(
             Vector::ZERO,
             c.mass_kg,
