@@ -111,6 +111,34 @@ fn bad_fis_files_name_file_line_and_keyword() {
 }
 
 #[test]
+fn fis_terms_may_come_in_any_order_but_once_each() {
+    // Out of order: the same engine as in order.
+    let swapped = FIS_OK.replacen(
+        "MF1='lo':'trimf',[-1 0 1]\nMF2='hi':'trimf',[0 1 2]",
+        "MF2='hi':'trimf',[0 1 2]\nMF1='lo':'trimf',[-1 0 1]",
+        1,
+    );
+    assert_ne!(swapped, FIS_OK);
+    let (a, b) = (
+        fis::parse(FIS_OK, Path::new("ok.fis")).unwrap(),
+        fis::parse(&swapped, Path::new("sw.fis")).unwrap(),
+    );
+    assert_eq!(a, b);
+    // A number given twice, in order (MF1, MF2, MF2) and after one out of
+    // order (MF2, MF1, MF2): the error names the second one's line.
+    for (text, name) in [(FIS_OK.to_string(), "in order"), (swapped, "out of order")] {
+        let (text, line) = edit(&text, "NumMFs=2", "NumMFs=3");
+        let lines: Vec<&str> = text.lines().collect();
+        let last_mf = (line..lines.len()).take_while(|&i| lines[i].starts_with("MF")).last().unwrap();
+        let mut out: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+        out.insert(last_mf + 1, "MF2='again':'trimf',[0 1 2]".into());
+        let e = fis::parse(&(out.join("\n") + "\n"), Path::new("twice.fis")).expect_err(name);
+        check(&e.to_string(), "twice.fis", last_mf + 2, "MF2");
+        assert!(e.to_string().contains("defined twice"), "{name}: {e}");
+    }
+}
+
+#[test]
 fn bad_fll_files_name_file_line_and_keyword() {
     let cases = [
         ("defuzzifier", "  defuzzifier: Bisector 100", "defuzzifier"),

@@ -41,8 +41,11 @@ struct VarBuild {
     name: Option<String>,
     range: Option<(f64, f64)>,
     terms: Vec<(usize, Term)>,
-    /// MF numbers seen (a learned block has thousands: no linear search).
-    seen: std::collections::HashSet<usize>,
+    /// The highest MF number seen. A learned block has tens of thousands,
+    /// written in order: each is then new if it is above the last.
+    max_mf: usize,
+    /// MF numbers seen, once one came out of order.
+    seen: Option<std::collections::HashSet<usize>>,
     lock_range: bool,
     default: f64,
     hold: bool,
@@ -55,17 +58,31 @@ impl VarBuild {
             name: None,
             range: None,
             terms: Vec::new(),
-            seen: std::collections::HashSet::new(),
+            max_mf: 0,
+            seen: None,
             lock_range: false,
             default: f64::NAN,
             hold: false,
             line,
         }
     }
+
+    /// Records MF number `k`; false when it was seen before.
+    fn first_sight(&mut self, k: usize) -> bool {
+        if self.seen.is_none() && k > self.max_mf {
+            self.max_mf = k;
+            return true;
+        }
+        let terms = &self.terms;
+        self.seen.get_or_insert_with(|| terms.iter().map(|(k, _)| *k).collect()).insert(k)
+    }
 }
 
 /// Removes a `%` / `#` comment that is outside quotes.
 fn strip_comment(line: &str) -> &str {
+    if !line.bytes().any(|b| b == b'%' || b == b'#') {
+        return line;
+    }
     let mut quoted = false;
     for (i, c) in line.char_indices() {
         match c {
@@ -98,7 +115,11 @@ fn fis_snorm(name: &str, allow_sum: bool) -> std::result::Result<SNorm, String> 
 }
 
 fn unquote(v: &str) -> String {
-    v.trim().trim_matches('\'').to_string()
+    unquoted(v).to_string()
+}
+
+fn unquoted(v: &str) -> &str {
+    v.trim().trim_matches('\'')
 }
 
 /// Parses FIS text; `file` is only used in error messages.
@@ -114,7 +135,8 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
     let mut have_type = false;
     let mut inputs: Vec<Option<VarBuild>> = Vec::new();
     let mut outputs: Vec<Option<VarBuild>> = Vec::new();
-    let mut rule_lines: Vec<(usize, String)> = Vec::new();
+    let mut rule_lines: Vec<(usize, &str)> = Vec::new();
+    let mut params = Vec::new();
     for (idx, raw) in text.lines().enumerate() {
         let ln = idx + 1;
         // Our extension directives hide in comments so MATLAB and fuzzylite
@@ -162,7 +184,7 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
             continue;
         }
         if sec == Sec::Rules {
-            rule_lines.push((ln, line.to_string()));
+            rule_lines.push((ln, line));
             continue;
         }
         let Some((key, value)) = line.split_once('=') else {
@@ -233,10 +255,10 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                             .ok()
                             .filter(|&k| k >= 1)
                             .ok_or_else(|| err(ln, key, format!("bad MF key `{key}`")))?;
-                        if !v.seen.insert(k) {
+                        if !v.first_sight(k) {
                             return Err(err(ln, key, format!("{key} defined twice")));
                         }
-                        v.terms.push((k, parse_mf(value).map_err(|m| err(ln, key, m))?));
+                        v.terms.push((k, parse_mf(value, &mut params).map_err(|m| err(ln, key, m))?));
                     }
                     _ => return Err(err(ln, key, format!("unknown variable key `{key}`"))),
                 }
@@ -317,8 +339,9 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
             return Err(err(ln, what, format!("{what}={n} but {} sections found", declared[k])));
         }
     }
-    for (ln, text) in &rule_lines {
-        def.rules.push(parse_rule(text, &def).map_err(|(kw, m)| err(*ln, &kw, m))?);
+    let mut numbers = (Vec::new(), Vec::new());
+    for &(ln, text) in &rule_lines {
+        def.rules.push(parse_rule(text, &def, &mut numbers).map_err(|(kw, m)| err(ln, &kw, m))?);
     }
     if let Some((n, ln)) = counts[2]
         && n != def.rules.len()
@@ -337,12 +360,23 @@ pub fn read(path: &Path) -> crate::Result<EngineDef> {
 }
 
 fn parse_vector(v: &str) -> Result<Vec<f64>, String> {
+    let mut out = Vec::new();
+    parse_numbers_into(v, &mut out)?;
+    Ok(out)
+}
+
+/// The numbers of `[a b c]` (spaces or commas) into `out`, cleared first.
+fn parse_numbers_into(v: &str, out: &mut Vec<f64>) -> Result<(), String> {
     let inner = v
         .trim()
         .strip_prefix('[')
         .and_then(|s| s.strip_suffix(']'))
         .ok_or_else(|| format!("expected `[numbers]`, found `{v}`"))?;
-    inner.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).map(parse_num).collect()
+    out.clear();
+    for t in inner.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()) {
+        out.push(parse_num(t)?);
+    }
+    Ok(())
 }
 
 fn parse_range(v: &str) -> Result<(f64, f64), String> {
@@ -352,15 +386,15 @@ fn parse_range(v: &str) -> Result<(f64, f64), String> {
     }
 }
 
-/// `'name':'type',[params]`.
-fn parse_mf(v: &str) -> Result<Term, String> {
+/// `'name':'type',[params]`; `params` is scratch space.
+fn parse_mf(v: &str, params: &mut Vec<f64>) -> Result<Term, String> {
     let (name, rest) =
         v.split_once(':').ok_or_else(|| format!("expected `'name':'type',[params]`, found `{v}`"))?;
-    let (kind, params) =
+    let (kind, list) =
         rest.split_once(',').ok_or_else(|| format!("expected `'type',[params]`, found `{rest}`"))?;
-    let (name, kind) = (unquote(name), unquote(kind));
-    let p = parse_vector(params)?;
-    let mf = match (kind.as_str(), p.as_slice()) {
+    let (name, kind) = (unquoted(name), unquoted(kind));
+    parse_numbers_into(list, params)?;
+    let mf = match (kind, params.as_slice()) {
         ("trimf", &[a, b, c]) => Mf::Triangle { a, b, c },
         ("trapmf", &[a, b, c, d]) => Mf::Trapezoid { a, b, c, d },
         ("gaussmf", &[sd, mean]) => Mf::Gaussian { mean, sd },
@@ -376,7 +410,12 @@ fn parse_mf(v: &str) -> Result<Term, String> {
 }
 
 /// `i1 … iN, o1 … oM (w) : c`; errors return `(keyword, message)`.
-fn parse_rule(text: &str, def: &EngineDef) -> Result<Rule, (String, String)> {
+/// `numbers` is scratch space for the two index lists.
+fn parse_rule(
+    text: &str,
+    def: &EngineDef,
+    numbers: &mut (Vec<f64>, Vec<f64>),
+) -> Result<Rule, (String, String)> {
     let e = |kw: &str, m: String| (kw.to_string(), m);
     let (ante, rest) = text
         .split_once(',')
@@ -391,43 +430,50 @@ fn parse_rule(text: &str, def: &EngineDef) -> Result<Rule, (String, String)> {
         _ => return Err(e("connective", format!("connective `{conn}` must be 1 (and) or 2 (or)"))),
     };
     let weight = parse_num(w).map_err(|m| e("weight", m))?;
-    let nums = |s: &str| -> Result<Vec<f64>, (String, String)> {
-        s.split_whitespace().map(|t| parse_num(t).map_err(|m| e("rule", m))).collect()
+    let nums = |s: &str, out: &mut Vec<f64>| -> Result<(), (String, String)> {
+        out.clear();
+        for t in s.split_whitespace() {
+            out.push(parse_num(t).map_err(|m| e("rule", m))?);
+        }
+        Ok(())
     };
-    let (a, c) = (nums(ante)?, nums(cons)?);
+    let (a, c) = (&mut numbers.0, &mut numbers.1);
+    nums(ante, a)?;
+    nums(cons, c)?;
     if a.len() != def.inputs.len() {
         return Err(e("rule", format!("{} antecedent indices for {} inputs", a.len(), def.inputs.len())));
     }
     if c.len() != def.outputs.len() {
         return Err(e("rule", format!("{} consequent indices for {} outputs", c.len(), def.outputs.len())));
     }
-    let index = |x: f64, n: usize, what: &str| -> Result<usize, (String, String)> {
+    // `what` and `number` name the index in a message (formatted only then).
+    let index = |x: f64, n: usize, what: &str, number: usize| -> Result<usize, (String, String)> {
         let k = x.abs();
         if k.fract() != 0.0 {
             return Err(e(
                 "hedge",
-                format!("{what} index {x}: hedges (fractional indices) are not supported"),
+                format!("{what} {number} index {x}: hedges (fractional indices) are not supported"),
             ));
         }
         let k = k as usize;
         if k > n {
-            return Err(e("rule", format!("{what} index {x} exceeds its {n} MFs")));
+            return Err(e("rule", format!("{what} {number} index {x} exceeds its {n} MFs")));
         }
         Ok(k)
     };
-    let mut antecedent = Vec::new();
+    let mut antecedent = Vec::with_capacity(a.len());
     for (i, &x) in a.iter().enumerate() {
-        let k = index(x, def.inputs[i].terms.len(), &format!("input {}", i + 1))?;
+        let k = index(x, def.inputs[i].terms.len(), "input", i + 1)?;
         if k > 0 {
             antecedent.push(Proposition { input: i, term: k - 1, negated: x < 0.0 });
         }
     }
-    let mut consequent = Vec::new();
+    let mut consequent = Vec::with_capacity(c.len());
     for (o, &x) in c.iter().enumerate() {
         if x < 0.0 {
             return Err(e("rule", format!("negated consequent {x} is not supported")));
         }
-        let k = index(x, def.outputs[o].terms.len(), &format!("output {}", o + 1))?;
+        let k = index(x, def.outputs[o].terms.len(), "output", o + 1)?;
         if k > 0 {
             consequent.push((o, k - 1));
         }
