@@ -7,7 +7,7 @@
 //! Only calibration data reaches the estimator: the rig's conditions and
 //! features. Nothing from the runs that are later scored.
 
-use crate::error::{Error, Result, write_atomic};
+use crate::error::{Error, InputError, Result, write_atomic};
 use crate::estimator::align::FeatureWalk;
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
@@ -598,6 +598,19 @@ pub fn learn_cascade(
     preset: &str,
 ) -> Result<Learned> {
     let usable: Vec<&RigRow> = rows.iter().filter(|r| r.has_every_feature()).collect();
+    if usable.len() * 2 < rows.len() || usable.is_empty() {
+        return Err(InputError::new(
+            "<rig data>",
+            format!(
+                "only {} of {} rig conditions have every feature (the extractor flagged the rest; \
+                 `itire rig --out DIR` writes the conditions and their features): a calibration needs \
+                 at least half of them",
+                usable.len(),
+                rows.len()
+            ),
+        )
+        .into());
+    }
     let mut train: Vec<&RigRow> = Vec::new();
     let mut test: Vec<&RigRow> = Vec::new();
     for (i, r) in usable.iter().enumerate() {

@@ -551,6 +551,21 @@ impl SensorConfig {
         if e.stuck_run != 0 && e.stuck_run < 3 {
             return Err(err("extract.stuck_run", "must be 0 (off) or ≥ 3"));
         }
+        // The stuck detector tells a live gauge by its noise: with less than one
+        // ADC step of it, a healthy gauge repeats its code wherever the strain
+        // is steady, and every passage would be flagged STUCK.
+        let lsb = 2.0 * d.adc_range_ue / (1u64 << d.adc_bits) as f64;
+        if e.stuck_run != 0 && d.noise_ue < lsb {
+            return Err(err(
+                "extract.stuck_run",
+                format!(
+                    "must be 0 (off) when daq.noise_ue ({} µε) is below one ADC step ({lsb:.3} µε): \
+                     without noise a healthy gauge repeats its code wherever the strain is steady, \
+                     which the stuck detector reads as a stuck gauge",
+                    d.noise_ue
+                ),
+            ));
+        }
         let [p0, p1] = e.physical_range_ue;
         if !(p0.is_finite() && p1.is_finite() && p0 < p1) {
             return Err(err("extract.physical_range_ue", "must be [lo, hi] with lo < hi"));

@@ -132,16 +132,26 @@ fn all_faults_at_once_stay_in_range() {
     }
 }
 
-/// A noise-free (diagnostic) sensor holds identical ADC codes out of the patch;
-/// with the stuck detector switched off (`stuck_run = 0`) its passages are clean.
+/// A noise-free (diagnostic) sensor holds identical ADC codes out of the patch,
+/// which the stuck detector would flag on every passage: the configuration is
+/// refused, naming the field, unless the detector is off (`stuck_run = 0`), and
+/// then its passages are clean.
 #[test]
-fn noise_free_sensor_with_stuck_detector_off_is_clean() {
+fn noise_free_sensor_needs_the_stuck_detector_off_and_is_clean() {
     let mut cfg = SensorConfig::default();
     cfg.daq.noise_ue = 0.0;
     cfg.daq.drift_ue_per_sqrt_s = 0.0;
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("sensor.extract.stuck_run"), "{e}");
+    assert!(e.message.contains("noise_ue"), "{e}");
+    // Half an ADC step of noise is still too little; one step is enough.
+    let lsb = 2.0 * cfg.daq.adc_range_ue / (1u64 << cfg.daq.adc_bits) as f64;
+    cfg.daq.noise_ue = 0.5 * lsb;
+    assert!(cfg.validate().is_err());
+    cfg.daq.noise_ue = lsb;
+    assert!(cfg.validate().is_ok());
+    cfg.daq.noise_ue = 0.0;
     let op = Op { v_kmh: 50.0, fz: 1000.0, alpha_deg: 2.0, ..Default::default() };
-    let (flagged_on, _) = run_faults(&cfg, &op, 2.0);
-    assert!(flagged_on.iter().any(|p| p.quality.contains(Quality::STUCK)), "the detector needs noise");
     cfg.extract.stuck_run = 0;
     let (fs, _) = run_faults(&cfg, &op, 2.0);
     assert!(fs.len() > 20);
