@@ -255,3 +255,21 @@ fn a_manifest_with_a_broken_feature_walk_is_refused_naming_it() {
         assert!(message.contains(part), "{part:?} missing from: {message}");
     }
 }
+
+/// A rig whose passages the extractor mostly flagged (a sensor configured so
+/// that its features are NaN) is refused with a message that says so, not
+/// learned into empty blocks.
+#[test]
+fn a_rig_with_too_few_usable_conditions_is_refused() {
+    let mut rows: Vec<_> = front_rig_rows().into_iter().take(100).collect();
+    for r in rows.iter_mut().take(60) {
+        r.features[0] = f64::NAN;
+    }
+    let settings = CascadeSettings::new(Architecture::Itire);
+    let e = match learn_cascade(&rows, &settings, 1, serde_json::Value::Null, "modern") {
+        Ok(_) => panic!("learned from 40 usable conditions of 100"),
+        Err(e) => e,
+    };
+    assert_eq!(e.exit_code(), 2);
+    assert!(e.to_string().contains("only 40 of 100 rig conditions"), "{e}");
+}
