@@ -27,9 +27,9 @@ fn spec(preset: Option<&str>) -> SweepSpec {
 /// estimate gets worse; the seed's floors are the goal (ignored test above).
 /// Order: α, Fz, Fx, Fy.
 const REGRESSION_MODERN: [(&str, [f64; 4]); 3] = [
-    ("30", [0.171, 0.138, 1.02, 0.185]),
+    ("30", [0.170, 0.138, 1.02, 0.185]),
     ("50", [0.0706, 0.0618, 0.488, 0.0681]),
-    ("80", [0.0668, 0.0287, 0.3175, 0.0406]),
+    ("80", [0.0668, 0.0287, 0.317, 0.0406]),
 ];
 /// The same for the `seed-daq` preset (1 kHz), with its own calibration.
 const REGRESSION_SEED_DAQ: [(&str, [f64; 4]); 3] = [

@@ -218,17 +218,20 @@ impl Extractor {
         if n == 0 {
             return;
         }
-        let (search, w0, _, _) = self.ctx.angles;
+        let (search, w0, w1, _) = self.ctx.angles;
         for st in &mut self.stations {
             // Fast skip: the whole block lies in one passage, outside both
             // windows, with nothing left to do there (closed, or before the
-            // offset window of an already started passage).
+            // search window of an already started passage: before the offset
+            // window or between the two).
             let (ba, bb) = (encs[0] + st.phi, encs[n - 1] + st.phi);
             let (ka, kb) = (fast_floor((ba + PI) * (1.0 / TAU)), fast_floor((bb + PI) * (1.0 / TAU)));
             let (tha, thb) = (ba - TAU * ka, bb - TAU * kb);
             let same = ka == kb && ka as i64 == st.k && st.started && n >= 2;
             let after = st.closed && tha >= search && thb >= search;
             let before = tha < w0 && thb < w0;
+            let between = tha > w1 && thb > w1 && tha < -search && thb < -search;
+            let before = before || between;
             if same && (after || before) && st.prev_tag == Tag::None {
                 if before {
                     st.saw_before = true;
@@ -314,10 +317,6 @@ impl Context {
             }
             st.reset(kp);
         }
-        if dth.is_finite() && dth.abs() < 0.5 {
-            st.dth_sum += dth.abs();
-            st.dth_n += 1;
-        }
 
         st.prev_store = None;
         let in_offset = (th >= w0 && th <= w1) || (self.cfg.offset_mirror && th >= -w1 && th <= -w0);
@@ -353,6 +352,11 @@ impl Context {
                 }
             }
             Tag::Window => {
+                // The encoder step per sample, for the smoothing's width.
+                if dth.is_finite() && dth.abs() < 0.5 {
+                    st.dth_sum += dth.abs();
+                    st.dth_n += 1;
+                }
                 if st.prev_th.is_finite() && st.prev_th < 0.0 && th >= 0.0 && st.t_cross.is_nan() {
                     let f = (-st.prev_th / (th - st.prev_th)).clamp(0.0, 1.0);
                     st.t_cross = st.prev_t + f * (t - st.prev_t);
