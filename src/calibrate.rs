@@ -11,9 +11,9 @@ use crate::error::{Error, InputError, Result, write_atomic};
 use crate::estimator::align::FeatureWalk;
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{
-    Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, Manifest, OutputCorrection,
-    RESIDUAL_KNOTS, RESIDUAL_SPEEDS, Range, ResidualTable, Source, UnitCorrection, block_stem, is_reported,
-    offset_of, prepare,
+    Architecture, BlockDef, BlockManifest, Cascade, DriftBlocks, MANIFEST, MANIFEST_FORMAT, Manifest,
+    OutputCorrection, RESIDUAL_KNOTS, RESIDUAL_SPEEDS, Range, ResidualTable, Source, UnitCorrection,
+    block_stem, is_reported, offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
@@ -100,16 +100,20 @@ pub fn run_rig(a: &RigArgs) -> Result<()> {
     let model = VehicleModel::load(&vehicle)?;
     let sensor = sensor_of(&vehicle, &model)?;
     let doe = doe_by_name(&a.preset, &model)?;
-    let settings = RigSettings { seed: a.seed, unit: a.unit.clone(), ..Default::default() };
-    let pb = progress(doe.conditions().len() as u64, "rig");
+    if a.unit != "rig" && Wheel::from_name(&a.unit).is_none() {
+        return Err(Error::usage(format!("--unit `{}`: expected rig, L1, R1, L2 or R2", a.unit)));
+    }
     let tire = match a.axle.as_str() {
         "front" => &model.front_tire,
         "rear" => &model.rear_tire,
         other => return Err(Error::usage(format!("--axle `{other}`: expected `front` or `rear`"))),
     };
+    let settings = RigSettings { seed: a.seed, unit: a.unit.clone(), ..Default::default() };
+    // Refuse an unusable output folder before the rig runs, not after.
+    crate::error::create_dir_all(&a.out)?;
+    let pb = progress(doe.conditions().len() as u64, "rig");
     let rows = rig::run_doe(tire, &sensor, &doe, &settings, Some(&pb));
     pb.finish_and_clear();
-    std::fs::create_dir_all(&a.out)?;
     rig::write_csv(&a.out.join("rig.csv"), &rows)?;
     let fits = fit_report(&rows);
     write_atomic(&a.out.join("fits.md"), fits.as_bytes())?;
@@ -720,7 +724,7 @@ pub fn learn_cascade(
         defs.push(engine_def);
     }
     let manifest = Manifest {
-        format: "itire-cascade-1".into(),
+        format: MANIFEST_FORMAT.into(),
         doe,
         seed,
         sensor_preset: preset.into(),

@@ -63,6 +63,7 @@ const MIN_LOAD_FOR_COEFFICIENT: f64 = 50.0;
 
 /// One block: which inputs estimate which output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BlockDef {
     pub output: Quantity,
     pub inputs: Vec<Source>,
@@ -87,6 +88,7 @@ impl BlockDef {
 /// magnitude is at most `full_below`, falling linearly to none at
 /// `none_above` (units of the quantity: rad for α).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Blend {
     pub weight: f64,
     pub full_below: f64,
@@ -208,6 +210,7 @@ pub fn is_reported(blocks: &[BlockDef], i: usize) -> bool {
 
 /// A closed interval mapped onto [−1, 1] by the seed's Eq. 6.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Range {
     pub min: f64,
     pub max: f64,
@@ -237,6 +240,7 @@ impl Range {
 
 /// What the manifest records of one block.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BlockManifest {
     pub def: BlockDef,
     /// The `.fis` file of the block, relative to the manifest.
@@ -256,8 +260,12 @@ pub struct BlockManifest {
     pub peaks_above_offset: bool,
 }
 
+/// The `format` of the manifests this build writes and reads.
+pub const MANIFEST_FORMAT: &str = "itire-cascade-1";
+
 /// The calibration record written beside the `.fis` files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Manifest {
     pub format: String,
     /// The DOE the rig ran (name and levels).
@@ -276,11 +284,106 @@ pub struct Manifest {
     pub feature_walk: Option<FeatureWalk>,
 }
 
+impl Manifest {
+    /// Checks what the runtime relies on beyond the JSON's shape; the error
+    /// names the field (`blocks[3].input_ranges`) and what was expected.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let fail = |field: String, m: &str| Err((field, m.to_string()));
+        if self.format != MANIFEST_FORMAT {
+            return fail(
+                "format".into(),
+                &format!("expected \"{MANIFEST_FORMAT}\", got \"{}\"", self.format),
+            );
+        }
+        if self.blocks.is_empty() {
+            return fail("blocks".into(), "must list at least one block");
+        }
+        let range_ok = |r: &Range| r.min.is_finite() && r.max.is_finite() && r.min < r.max;
+        let mut estimated = [false; 4];
+        for (i, b) in self.blocks.iter().enumerate() {
+            let n = b.def.inputs.len();
+            if n == 0 {
+                return fail(format!("blocks[{i}].def.inputs"), "must list at least one input");
+            }
+            if b.input_ranges.len() != n {
+                return fail(
+                    format!("blocks[{i}].input_ranges"),
+                    &format!("must have one range per input ({n}), has {}", b.input_ranges.len()),
+                );
+            }
+            if b.input_terms.len() != n {
+                return fail(
+                    format!("blocks[{i}].input_terms"),
+                    &format!("must have one term count per input ({n}), has {}", b.input_terms.len()),
+                );
+            }
+            if let Some(k) = b.input_ranges.iter().position(|r| !range_ok(r)) {
+                return fail(format!("blocks[{i}].input_ranges[{k}]"), "must be finite with min < max");
+            }
+            if !range_ok(&b.output_range) {
+                return fail(format!("blocks[{i}].output_range"), "must be finite with min < max");
+            }
+            for src in &b.def.inputs {
+                let needs: &[Quantity] = match src {
+                    Source::Feature(_) => &[],
+                    Source::Estimate(q) => std::slice::from_ref(q),
+                    Source::LateralCoefficient => &[Quantity::Fy, Quantity::Fz],
+                };
+                if let Some(q) = needs.iter().find(|q| !estimated[**q as usize]) {
+                    return fail(
+                        format!("blocks[{i}].def.inputs"),
+                        &format!("reads {}, which no block before it estimates", q.name()),
+                    );
+                }
+            }
+            estimated[b.def.output as usize] = true;
+        }
+        for (u, c) in self.unit_corrections.iter().enumerate() {
+            if !c.blocks.is_empty() && c.blocks.len() != self.blocks.len() {
+                return fail(
+                    format!("unit_corrections[{u}].blocks"),
+                    &format!(
+                        "must have one entry per block ({}) or none, has {}",
+                        self.blocks.len(),
+                        c.blocks.len()
+                    ),
+                );
+            }
+            if let Some(k) = c.gain.iter().position(|g| !(g.is_finite() && *g > 0.0)) {
+                return fail(format!("unit_corrections[{u}].gain[{k}]"), "must be finite and > 0");
+            }
+            for (k, o) in c.blocks.iter().enumerate() {
+                let table_ok = o.table.is_none_or(|t| {
+                    t.x0.is_finite()
+                        && t.dx.is_finite()
+                        && t.dx > 0.0
+                        && t.spin.iter().all(|v| v.is_finite())
+                        && t.residual.iter().flatten().all(|v| v.is_finite())
+                });
+                if !(o.gain.is_finite() && o.offset.is_finite() && table_ok) {
+                    return fail(
+                        format!("unit_corrections[{u}].blocks[{k}]"),
+                        "must be finite (table: dx > 0)",
+                    );
+                }
+            }
+            if !c.drift_zero.is_finite() {
+                return fail(format!("unit_corrections[{u}].drift_zero"), "must be finite");
+            }
+        }
+        if let Some(walk) = &self.feature_walk {
+            walk.validate().map_err(|m| ("feature_walk".to_string(), m))?;
+        }
+        Ok(())
+    }
+}
+
 /// How one car tire's readings map onto the calibration tire's: one gain
 /// per feature, then an affine correction of each reported quantity (what the
 /// feature gains leave: a unit's gauges sit a little off, its load transfer
 /// differs, and the blocks feel that in the differences between features).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct UnitCorrection {
     pub unit: String,
     pub gain: [f64; Feature::COUNT],
@@ -299,6 +402,7 @@ pub struct UnitCorrection {
 /// z = gain · ŷ + offset, then plus the residual `table` read at z where
 /// there is one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OutputCorrection {
     pub gain: f64,
     pub offset: f64,
@@ -315,6 +419,7 @@ pub const RESIDUAL_SPEEDS: usize = 3;
 /// corrected quantity (`x0`, `x0 + dx`, …) at a few wheel spin rates
 /// (`spin`, rising), linear in between and held flat beyond the ends.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ResidualTable {
     pub x0: f64,
     pub dx: f64,
@@ -467,9 +572,7 @@ impl Cascade {
             .map_err(|e| InputError::new(&path, format!("cannot read: {e}")))?;
         let manifest: Manifest = serde_json::from_str(&text)
             .map_err(|e| InputError::new(&path, format!("not a cascade manifest: {e}")).at_line(e.line()))?;
-        if let Some(walk) = &manifest.feature_walk {
-            walk.validate().map_err(|m| InputError::new(&path, m).field("feature_walk"))?;
-        }
+        manifest.validate().map_err(|(field, m)| InputError::new(&path, m).field(field))?;
         // The blocks parse in parallel (a learned block is ~0.7 MB of text).
         use rayon::prelude::*;
         let defs = manifest
@@ -477,12 +580,25 @@ impl Cascade {
             .par_iter()
             .map(|b| fuzzy::read_def(&dir.join(&b.file)))
             .collect::<Result<Vec<_>>>()?;
+        for (b, def) in manifest.blocks.iter().zip(&defs) {
+            if def.inputs.len() != b.def.inputs.len() || def.outputs.len() != 1 {
+                let m = format!(
+                    "the engine has {} inputs and {} outputs; {} says {} inputs ({}) and 1 output",
+                    def.inputs.len(),
+                    def.outputs.len(),
+                    path.display(),
+                    b.def.inputs.len(),
+                    b.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
+                );
+                return Err(InputError::new(dir.join(&b.file), m).into());
+            }
+        }
         Cascade::from_parts(manifest, defs)
     }
 
     /// Writes the `.fis` blocks and the manifest (each file atomically).
     pub fn save(dir: &Path, manifest: &Manifest, defs: &[EngineDef]) -> Result<()> {
-        std::fs::create_dir_all(dir)?;
+        crate::error::create_dir_all(dir)?;
         for (b, def) in manifest.blocks.iter().zip(defs) {
             fuzzy::save(&dir.join(&b.file), def, 200)?;
         }
