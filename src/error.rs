@@ -77,14 +77,42 @@ impl Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Writes `contents` to `path` atomically: a temp file in the same folder, then
-/// a rename, so a failed run never leaves a partial output file.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+/// a rename, so a failed run never leaves a partial output file. A path that
+/// exists and is not a regular file (a folder, a device) is refused; through a
+/// symbolic link, the file it points to is replaced. Errors name the path.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), InputError> {
+    let fail = |p: &Path, m: String| InputError::new(p, m);
+    let target = match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
+        Ok(_) => return Err(fail(path, "exists and is not a regular file: give a file name".into())),
+        Err(_) => path.to_path_buf(),
+    };
+    let dir = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    create_dir_all(dir)?;
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, contents)?;
-    std::fs::rename(&tmp, path)
+    let written = std::fs::write(&tmp, contents).and_then(|()| std::fs::rename(&tmp, &target));
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        fail(path, format!("cannot write: {e}"))
+    })
+}
+
+/// Checks, before the work that produces it, that an output file can go to
+/// `path`: not a folder or a device, and its folder exists or can be made.
+pub fn check_output_file(path: &Path) -> Result<(), InputError> {
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Err(InputError::new(path, "exists and is not a regular file: give a file name"));
+    }
+    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(dir) => create_dir_all(dir),
+        None => Ok(()),
+    }
+}
+
+/// `std::fs::create_dir_all`, with an error that names the folder.
+pub fn create_dir_all(dir: &Path) -> Result<(), InputError> {
+    std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, format!("cannot create this folder: {e}")))
 }
 
 impl InputError {
@@ -113,4 +141,43 @@ pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Input
     let text =
         std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
     toml::from_str(&text).map_err(|e| InputError::from_toml(path, &text, &e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(tag: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("itire-atomic-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn write_atomic_refuses_a_folder_and_leaves_nothing_behind() {
+        let dir = scratch("folder");
+        let target = dir.join("out.json");
+        std::fs::create_dir(&target).unwrap();
+        let e = write_atomic(&target, b"{}").unwrap_err();
+        assert!(e.to_string().contains("out.json") && e.to_string().contains("not a regular file"), "{e}");
+        assert!(target.is_dir(), "the folder was replaced");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "a temp file was left");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn write_atomic_through_a_link_replaces_the_file_it_points_to() {
+        let dir = scratch("link");
+        let real = dir.join("real.txt");
+        let link = dir.join("link.txt");
+        std::fs::write(&real, b"old").unwrap();
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link was replaced");
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2, "a temp file was left");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

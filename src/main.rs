@@ -151,6 +151,16 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
         trace_every: a.plots.as_ref().map(|_| 10),
     };
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err(Error::usage("--jobs 0: expected at least 1 parallel run"));
+    }
+    // Refuse unwritable outputs before the runs, not after them.
+    if let Some(path) = &a.out {
+        itire::error::check_output_file(path)?;
+    }
+    for dir in [&a.plots, &a.rrd_dir].into_iter().flatten() {
+        itire::error::create_dir_all(dir)?;
+    }
     let started = std::time::Instant::now();
     let outcome = sweep::run_recorded(&spec, jobs, !a.json, a.rrd_dir.as_deref())?;
     let report = &outcome.report;

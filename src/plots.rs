@@ -48,7 +48,7 @@ const QUANTITIES: [(&str, &str, f64); 4] =
 /// scores them) over the maneuvers laid end to end, and the Pacejka fit for Fy.
 pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> {
     ensure_font()?;
-    std::fs::create_dir_all(dir)?;
+    crate::error::create_dir_all(dir)?;
     let mut speeds: Vec<f64> = traces.iter().map(|t| t.1).collect();
     speeds.sort_by(f64::total_cmp);
     speeds.dedup();
@@ -127,7 +127,7 @@ pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> 
 /// (one series per load) at the middle speed, and against speed at α = 0.
 pub fn rig_figures(dir: &Path, rows: &[RigRow]) -> Result<()> {
     ensure_font()?;
-    std::fs::create_dir_all(dir)?;
+    crate::error::create_dir_all(dir)?;
     let mut speeds: Vec<f64> = rows.iter().map(|r| r.condition.speed_kmh).collect();
     speeds.sort_by(f64::total_cmp);
     speeds.dedup();

@@ -6,7 +6,7 @@
 //! and renamed when the run ends, so a failed run leaves no partial file.
 
 use crate::cosim::{RunSummary, StepObserver};
-use crate::error::Result;
+use crate::error::{InputError, Result};
 use crate::types::{Estimate, Feature, Features, Quantity, TireState, Wheel};
 use crate::vehicle::{CarState, Controls};
 use std::fmt::Write as _;
@@ -62,6 +62,9 @@ pub struct CsvRecorder {
     estimates: BufWriter<std::fs::File>,
     line: String,
     error: Option<std::io::Error>,
+    /// The folder did not exist before this recorder (removed again, if
+    /// still empty, when the run fails).
+    made_dir: bool,
 }
 
 const FILES: [&str; 3] = ["timeseries.csv", "features.csv", "estimates.csv"];
@@ -70,10 +73,17 @@ fn tmp(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!(".{name}.tmp{}", std::process::id()))
 }
 
+/// Creates the temp file of `name` in `dir`; the error names the file.
+fn create(dir: &Path, name: &str) -> Result<std::fs::File> {
+    std::fs::File::create(tmp(dir, name))
+        .map_err(|e| InputError::new(dir.join(name), format!("cannot write: {e}")).into())
+}
+
 impl CsvRecorder {
     pub fn create(dir: &Path) -> Result<CsvRecorder> {
-        std::fs::create_dir_all(dir)?;
-        let mut series = BufWriter::new(std::fs::File::create(tmp(dir, "timeseries.csv"))?);
+        let made_dir = !dir.exists();
+        crate::error::create_dir_all(dir)?;
+        let mut series = BufWriter::new(create(dir, "timeseries.csv")?);
         let mut header = String::from("t,x,y,z,yaw,roll,pitch,vx,vy,yaw_rate,ax,ay,steer_sw,throttle,brake");
         for w in Wheel::ALL {
             for c in TIRE_COLUMNS {
@@ -86,13 +96,13 @@ impl CsvRecorder {
             }
         }
         writeln!(series, "{header}")?;
-        let mut features = BufWriter::new(std::fs::File::create(tmp(dir, "features.csv"))?);
+        let mut features = BufWriter::new(create(dir, "features.csv")?);
         let mut fh = String::from("t,t_offset,t_front,t_rear,wheel,station,quality");
         for f in Feature::ALL {
             let _ = write!(fh, ",{}", f.name());
         }
         writeln!(features, "{fh}")?;
-        let mut estimates = BufWriter::new(std::fs::File::create(tmp(dir, "estimates.csv"))?);
+        let mut estimates = BufWriter::new(create(dir, "estimates.csv")?);
         let mut eh = String::from("t,released,wheel,quality");
         for side in ["est", "true"] {
             for q in Quantity::ALL {
@@ -107,29 +117,38 @@ impl CsvRecorder {
             estimates,
             line: String::with_capacity(4096),
             error: None,
+            made_dir,
         })
     }
 
     /// Flushes and renames the files into place.
     pub fn commit(mut self) -> Result<()> {
+        let failed =
+            |e: std::io::Error| InputError::new(&self.dir, format!("cannot write the CSV files: {e}"));
         if let Some(e) = self.error.take() {
-            return Err(e.into());
+            return Err(failed(e).into());
         }
-        self.series.flush()?;
-        self.features.flush()?;
-        self.estimates.flush()?;
+        for w in [&mut self.series, &mut self.features, &mut self.estimates] {
+            w.flush().map_err(failed)?;
+        }
         for name in FILES {
-            std::fs::rename(tmp(&self.dir, name), self.dir.join(name))?;
+            std::fs::rename(tmp(&self.dir, name), self.dir.join(name))
+                .map_err(|e| InputError::new(self.dir.join(name), format!("cannot write: {e}")))?;
         }
+        self.made_dir = false;
         Ok(())
     }
 }
 
 impl Drop for CsvRecorder {
     fn drop(&mut self) {
-        // A run that ended in an error leaves no partial file behind.
+        // A run that ended in an error leaves no partial file behind, nor
+        // the folder if this run made it.
         for name in FILES {
             let _ = std::fs::remove_file(tmp(&self.dir, name));
+        }
+        if self.made_dir {
+            let _ = std::fs::remove_dir(&self.dir);
         }
     }
 }

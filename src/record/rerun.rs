@@ -17,7 +17,7 @@
 //! in `finish`, in `abort` and, as a last resort, in `Drop`.
 
 use crate::cosim::{RunInfo, RunSummary, StepObserver, WheelGeometry};
-use crate::error::{Error, Result};
+use crate::error::{Error, InputError, Result};
 use crate::types::{Estimate, Feature, Features, TireState, Wheel};
 use crate::vehicle::{CarState, Controls};
 use rerun::{RecordingStream, TimeColumn};
@@ -212,9 +212,11 @@ impl RerunRecorder {
         let rec = match &opts.sink {
             Sink::File(path) => {
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(dir)?;
+                    crate::error::create_dir_all(dir)?;
                 }
-                builder.save(path).map_err(|e| rr_err(&format!("cannot create {}", path.display()), e))?
+                builder
+                    .save(path)
+                    .map_err(|e| InputError::new(path, format!("cannot write the recording: {e}")))?
             }
             Sink::Connect(url) => {
                 check_connect(url)?;
