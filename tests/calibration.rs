@@ -234,25 +234,79 @@ fn the_front_rear_peak_ratio_tracks_fx() {
     assert!(line.r2 > 0.99, "R² {}", line.r2);
 }
 
-#[test]
-fn a_manifest_with_a_broken_feature_walk_is_refused_naming_it() {
+/// Copies the car's front estimator to a temp folder, breaks its manifest
+/// with `edit`, and returns the error `Cascade::load` gives (exit code, text).
+fn load_broken_manifest(tag: &str, edit: impl FnOnce(&mut serde_json::Value)) -> (i32, String) {
     let builtin = default_vehicle_path().parent().unwrap().join("f3/estimator/front");
-    let dir = std::env::temp_dir().join(format!("itire-walk-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("itire-manifest-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for (name, bytes) in files_in(&builtin) {
         std::fs::write(dir.join(name), bytes).unwrap();
     }
     let path = dir.join("manifest.json");
     let mut manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
-    manifest["feature_walk"]["noise"][0] = serde_json::json!(-1.0);
+    edit(&mut manifest);
     std::fs::write(&path, serde_json::to_vec(&manifest).unwrap()).unwrap();
-    let message = match Cascade::load(&dir) {
-        Ok(_) => panic!("a negative reading noise was accepted"),
-        Err(e) => e.to_string(),
-    };
+    let loaded = Cascade::load(&dir);
     std::fs::remove_dir_all(&dir).unwrap();
+    match loaded {
+        Ok(_) => panic!("{tag}: the broken manifest was accepted"),
+        Err(e) => (e.exit_code(), e.to_string()),
+    }
+}
+
+#[test]
+fn a_manifest_with_a_broken_feature_walk_is_refused_naming_it() {
+    let (code, message) =
+        load_broken_manifest("walk", |m| m["feature_walk"]["noise"][0] = serde_json::json!(-1.0));
+    assert_eq!(code, 2, "{message}");
     for part in ["manifest.json", "feature_walk", "noise[0]"] {
         assert!(message.contains(part), "{part:?} missing from: {message}");
+    }
+}
+
+/// Each way a hand-edited manifest can disagree with what the runtime
+/// relies on is refused at load, naming the field, not met later as a panic
+/// or a silently wrong estimate.
+#[test]
+fn a_manifest_that_contradicts_itself_is_refused_naming_the_field() {
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &[&str]); 6] = [
+        ("format", |m| m["format"] = "itire-cascade-0".into(), &["format", "itire-cascade-1"]),
+        (
+            "ranges",
+            |m| {
+                m["blocks"][3]["input_ranges"].as_array_mut().unwrap().pop();
+            },
+            &["blocks[3].input_ranges", "one range per input"],
+        ),
+        (
+            "inverted",
+            |m| m["blocks"][0]["output_range"] = serde_json::json!({"min": 1.0, "max": -1.0}),
+            &["blocks[0].output_range", "min < max"],
+        ),
+        (
+            "order",
+            |m| {
+                let blocks = m["blocks"].as_array_mut().unwrap();
+                let last = blocks.pop().unwrap();
+                blocks.insert(0, last);
+            },
+            &["blocks[0].def.inputs", "no block before it estimates"],
+        ),
+        ("unknown", |m| m["blocks"][1]["input_rangez"] = serde_json::json!([]), &["input_rangez"]),
+        (
+            "gain",
+            |m| m["unit_corrections"][0]["gain"][2] = serde_json::json!(0.0),
+            &["unit_corrections[0].gain[2]", "> 0"],
+        ),
+    ];
+    for (tag, edit, parts) in cases {
+        let (code, message) = load_broken_manifest(tag, edit);
+        assert_eq!(code, 2, "{tag}: {message}");
+        for part in ["manifest.json"].iter().chain(parts) {
+            assert!(message.contains(part), "{tag}: {part:?} missing from: {message}");
+        }
     }
 }
 

@@ -113,3 +113,29 @@ fn bad_maneuver_files_exit_2_naming_the_field() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.toml") && err.contains("lead_in_mm"), "{err}");
 }
+
+/// Command lines that cannot produce their output are refused (exit 2,
+/// naming the option or path) before any run starts, and leave no file.
+#[test]
+fn unusable_command_lines_are_refused_before_running() {
+    let dir = std::env::temp_dir().join(format!("itire-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let folder = dir.to_str().unwrap();
+    let rig_out = dir.join("rig");
+    let cases: [(&[&str], &str); 4] = [
+        (&["sweep", "--jobs", "0"], "--jobs"),
+        (&["sweep", "--maneuvers", "lc", "--speeds", "30", "--out", folder], "not a regular file"),
+        (&["rig", "--unit", "L3", "--out", rig_out.to_str().unwrap()], "--unit"),
+        (&["rig", "--axle", "middle", "--out", rig_out.to_str().unwrap()], "--axle"),
+    ];
+    for (args, expected) in cases {
+        let out = itire(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {expected:?} missing from: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!rig_out.exists(), "a refused rig made its output folder");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "a refused command left a file");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
