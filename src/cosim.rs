@@ -197,18 +197,26 @@ pub fn sis_amplitude(s: &Scenario) -> Result<f64> {
         car.reset(x, y, yaw, v);
         while !sis.finished() {
             if car.time() > s.settings.max_duration {
-                return Err(Error::Simulation {
-                    t: car.time(),
-                    what: "slowly increasing steer did not finish".into(),
-                });
+                return Err(Error::simulation(car.time(), "slowly increasing steer did not finish"));
             }
             let cmd = sis.step(&observation(&car.state()), s.settings.step);
-            car.step(Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake })?;
+            car.step(Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake }).map_err(
+                |e| match e {
+                    Error::Simulation { t, what, run } => {
+                        let side = if direction > 0.0 { "left" } else { "right" };
+                        Error::Simulation {
+                            t,
+                            what: format!("in the slowly increasing steer to the {side}: {what}"),
+                            run,
+                        }
+                    }
+                    e => e,
+                },
+            )?;
         }
-        let a = sis.amplitude().ok_or_else(|| Error::Simulation {
-            t: car.time(),
-            what: "slowly increasing steer never reached 0.3 g".into(),
-        })?;
+        let a = sis
+            .amplitude()
+            .ok_or_else(|| Error::simulation(car.time(), "slowly increasing steer never reached 0.3 g"))?;
         amplitudes.push(a.abs());
     }
     Ok(amplitudes.iter().sum::<f64>() / amplitudes.len() as f64)
@@ -286,7 +294,8 @@ impl TruthHistory {
 
 /// Runs one scenario to the end of its maneuver.
 pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
-    let result = run_inner(s, &mut options);
+    let result = run_inner(s, &mut options)
+        .map_err(|e| e.in_run(|| format!("{} at {} km/h, seed {}", s.maneuver.name(), s.speed_kmh, s.seed)));
     if let (Err(e), Some(obs)) = (&result, options.observer.as_deref_mut()) {
         obs.abort(e);
     }
@@ -392,10 +401,10 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let mut history = after.map(|s| TruthHistory::new(dt, s));
     while !maneuver.finished() {
         if state.t > s.settings.max_duration {
-            return Err(Error::Simulation {
-                t: state.t,
-                what: format!("the maneuver did not finish within {} s", s.settings.max_duration),
-            });
+            return Err(Error::simulation(
+                state.t,
+                format!("the maneuver did not finish within {} s", s.settings.max_duration),
+            ));
         }
         let cmd = maneuver.step(&observation(&state), dt);
         let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };

@@ -48,9 +48,10 @@ impl std::error::Error for InputError {}
 pub enum Error {
     #[error("{0}")]
     Input(#[from] InputError),
-    /// The simulation produced a non-finite state or left its valid envelope.
-    #[error("simulation stopped at t = {t:.4} s: {what}")]
-    Simulation { t: f64, what: String },
+    /// The simulation produced a non-finite state or left its valid envelope;
+    /// `run` names the scenario (maneuver, speed, seed) once it is known.
+    #[error("{}simulation stopped at t = {t:.4} s: {what}", .run.as_deref().map(|r| format!("{r}: ")).unwrap_or_default())]
+    Simulation { t: f64, what: String, run: Option<String> },
     #[error("{0}")]
     Io(#[from] std::io::Error),
     /// An accuracy gate failed (exit code 1).
@@ -67,6 +68,16 @@ impl Error {
             Error::Simulation { .. } => 3,
             Error::Gate(_) => 1,
             Error::Io(_) | Error::Other(_) => 1,
+        }
+    }
+    pub fn simulation(t: f64, what: impl Into<String>) -> Self {
+        Error::Simulation { t, what: what.into(), run: None }
+    }
+    /// Names the run a simulation error happened in (other errors pass).
+    pub fn in_run(self, name: impl FnOnce() -> String) -> Self {
+        match self {
+            Error::Simulation { t, what, run: None } => Error::Simulation { t, what, run: Some(name()) },
+            e => e,
         }
     }
     pub fn usage(message: impl Into<String>) -> Self {

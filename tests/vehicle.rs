@@ -245,4 +245,5 @@ fn a_blow_up_stops_the_run_with_exit_code_3() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(err.contains("simulation stopped at t ="), "{err}");
+    assert!(err.contains("swd at 80 km/h, seed 1"), "the error does not name the run: {err}");
 }

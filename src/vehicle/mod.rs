@@ -415,35 +415,59 @@ impl Vehicle {
 
     fn check_health(&self) -> Result<()> {
         let s = &self.car_state;
-        let finite = s.position.iter().chain(s.quaternion.iter()).all(|x| x.is_finite())
-            && s.vx.is_finite()
-            && s.vy.is_finite()
-            && self.corners.iter().all(|c| c.omega.is_finite() && c.state.fy.is_finite());
-        if !finite {
-            return Err(Error::Simulation {
-                t: self.t,
-                what: "non-finite vehicle state (NaN or infinity)".into(),
-            });
+        if let Some(what) = self.first_non_finite() {
+            let at = if s.position[..2].iter().all(|x| x.is_finite()) {
+                format!(" at x = {:.1} m, y = {:.1} m", s.position[0], s.position[1])
+            } else {
+                String::new()
+            };
+            return Err(Error::simulation(
+                self.t,
+                format!("non-finite vehicle state (NaN or infinity): {what}{at}"),
+            ));
         }
         if s.roll.abs() > 45f64.to_radians() || s.pitch.abs() > 45f64.to_radians() {
-            return Err(Error::Simulation {
-                t: self.t,
-                what: format!(
+            return Err(Error::simulation(
+                self.t,
+                format!(
                     "rollover: roll {:.1}°, pitch {:.1}° at x = {:.1} m, y = {:.1} m",
                     s.roll.to_degrees(),
                     s.pitch.to_degrees(),
                     s.position[0],
                     s.position[1]
                 ),
-            });
+            ));
         }
         if s.position[2] < 0.0 || s.position[2] > 3.0 {
-            return Err(Error::Simulation {
-                t: self.t,
-                what: format!("chassis left its envelope: CG height {:.3} m", s.position[2]),
-            });
+            return Err(Error::simulation(
+                self.t,
+                format!("chassis left its envelope: CG height {:.3} m", s.position[2]),
+            ));
         }
         Ok(())
+    }
+
+    /// The first state quantity that is not finite, by name.
+    fn first_non_finite(&self) -> Option<String> {
+        let s = &self.car_state;
+        if !s.position.iter().all(|x| x.is_finite()) {
+            return Some("chassis position".into());
+        }
+        if !s.quaternion.iter().all(|x| x.is_finite()) {
+            return Some("chassis orientation".into());
+        }
+        if !(s.vx.is_finite() && s.vy.is_finite()) {
+            return Some("chassis velocity".into());
+        }
+        for (w, c) in Wheel::ALL.iter().zip(&self.corners) {
+            if !c.omega.is_finite() {
+                return Some(format!("{} wheel spin rate", w.name()));
+            }
+            if !(c.state.fy.is_finite() && c.state.fx.is_finite() && c.state.fz.is_finite()) {
+                return Some(format!("{} tire forces", w.name()));
+            }
+        }
+        None
     }
 
     /// Aero drag (at the centre of pressure) and downforce (split over the
