@@ -151,6 +151,9 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
         trace_every: a.plots.as_ref().map(|_| 10),
     };
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    for &v in &a.speeds {
+        itire::scenario::check_speed(v, "--speeds")?;
+    }
     if jobs == 0 {
         return Err(Error::usage("--jobs 0: expected at least 1 parallel run"));
     }

@@ -1,7 +1,7 @@
 //! A scenario: one vehicle file and one maneuver file (plus command-line
 //! overrides), loaded and checked into one value the co-simulation runs.
 
-use crate::error::{InputError, Result};
+use crate::error::{Error, InputError, Result};
 use crate::estimator::cascade::{Cascade, MANIFEST};
 use crate::maneuver::ManeuverSpec;
 use crate::sensor::SensorConfig;
@@ -29,6 +29,34 @@ pub fn maneuver_path(name: &str) -> PathBuf {
     } else {
         data_root().join("maneuvers").join(format!("{name}.toml"))
     }
+}
+
+/// The entry speeds a scenario may have [km/h].
+pub const SPEED_RANGE_KMH: std::ops::RangeInclusive<f64> = 5.0..=250.0;
+
+/// Refuses a speed outside [`SPEED_RANGE_KMH`], naming the option it came from.
+pub fn check_speed(speed_kmh: f64, option: &str) -> Result<(), InputError> {
+    if speed_kmh.is_finite() && SPEED_RANGE_KMH.contains(&speed_kmh) {
+        return Ok(());
+    }
+    let (lo, hi) = (SPEED_RANGE_KMH.start(), SPEED_RANGE_KMH.end());
+    Err(InputError::new("<command line>", format!("speed {speed_kmh} km/h: expected {lo} ..= {hi}"))
+        .field(option))
+}
+
+/// The names of the built-in maneuvers (the files in `maneuvers/`), sorted.
+pub fn builtin_maneuvers() -> Vec<String> {
+    let dir = data_root().join("maneuvers");
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .collect();
+    names.sort();
+    names
 }
 
 /// The `[sensor]` table of a vehicle file (the `modern` preset where it is
@@ -152,16 +180,17 @@ impl Scenario {
         sensor_preset: Option<&str>,
     ) -> Result<Scenario> {
         let vehicle = VehicleModel::load(vehicle_path)?;
+        let builtin_dir = data_root().join("maneuvers");
+        if !maneuver_path.exists() && maneuver_path.parent() == Some(builtin_dir.as_path()) {
+            let name = maneuver_path.file_stem().unwrap_or_default().to_string_lossy();
+            return Err(Error::usage(format!(
+                "no built-in maneuver `{name}` (built-in: {}) and no file of that name",
+                builtin_maneuvers().join(", ")
+            )));
+        }
         let maneuver = ManeuverSpec::load(maneuver_path)?;
         let speed_kmh = speed_kmh.unwrap_or_else(|| maneuver.default_speed_kmh());
-        if !(speed_kmh.is_finite() && (5.0..=250.0).contains(&speed_kmh)) {
-            return Err(InputError::new(
-                "<command line>",
-                format!("speed {speed_kmh} km/h: expected 5 ..= 250"),
-            )
-            .field("--speed-kmh")
-            .into());
-        }
+        check_speed(speed_kmh, "--speed-kmh")?;
         let sensor = sensor_config(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
         let estimator = match &vehicle.config.estimator {
             Some(e) => {
