@@ -198,9 +198,13 @@ fn cmd_merge(a: &MergeArgs) -> Result<()> {
         let part: sweep::SweepReport = serde_json::from_str(&text).map_err(|e| {
             itire::InputError::new(p, format!("not a sweep JSON part: {e}")).at_line(e.line())
         })?;
-        parts.push(part);
+        parts.push((p.clone(), part));
     }
-    let report = sweep::merge(&parts)?;
+    let merged = sweep::merge(&parts)?;
+    for w in &merged.warnings {
+        eprintln!("warning: {w}");
+    }
+    let report = merged.report;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?);
     } else {

@@ -4,7 +4,7 @@
 //! against the Pacejka fit), with the seed's values beside ours.
 
 use crate::cosim::{self, RunOptions, RunResult, Trace, WheelScores};
-use crate::error::{Error, Result};
+use crate::error::{Error, InputError, Result};
 use crate::metrics::ErrorAccumulator;
 use crate::scenario::{Scenario, maneuver_path};
 use crate::types::{Quantity, Wheel};
@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The seed's Table 1 (normalized errors of the fuzzy estimator), by speed,
 /// wheel (L1, R1, L2, R2) and quantity (α, Fz, Fx, Fy).
@@ -139,7 +139,54 @@ pub struct SweepReport {
     pub table3: Table,
     pub gates: Vec<GateResult>,
     pub gates_passed: bool,
+    /// What the sweep was asked to run (`merge` checks its parts against it).
+    #[serde(default)]
+    pub plan: Option<SweepPlan>,
     pub runs: Vec<RunRecord>,
+}
+
+/// What a sweep was asked to run: the runs are the maneuvers × speeds, in
+/// that order (a run's `index`), of which a shard ran its slice.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepPlan {
+    pub maneuvers: Vec<String>,
+    pub speeds_kmh: Vec<f64>,
+    /// The vehicle file as given on the command line.
+    pub vehicle: String,
+    /// FNV-1a digest of the vehicle file and its two tire files: the same
+    /// car, wherever the parts ran.
+    pub vehicle_digest: String,
+    /// (i, n) of a shard; none for a whole sweep.
+    pub shard: Option<(usize, usize)>,
+}
+
+impl SweepPlan {
+    /// The maneuver and speed of run `index`.
+    pub fn run_of(&self, index: usize) -> Option<(&str, f64)> {
+        let n = self.speeds_kmh.len();
+        let m = self.maneuvers.get(index.checked_div(n)?)?;
+        Some((m, self.speeds_kmh[index % n]))
+    }
+    pub fn runs_planned(&self) -> usize {
+        self.maneuvers.len() * self.speeds_kmh.len()
+    }
+}
+
+/// FNV-1a over the vehicle file and its tire files (a missing file hashes as
+/// empty: the load that follows reports it).
+fn vehicle_digest(s: &Scenario) -> String {
+    let tires = &s.vehicle.config.tires;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for path in [
+        s.vehicle_path.clone(),
+        s.vehicle.base_dir.join(&tires.front_file),
+        s.vehicle.base_dir.join(&tires.rear_file),
+    ] {
+        for b in std::fs::read(path).unwrap_or_default() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -248,6 +295,7 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
         table3,
         gates,
         gates_passed,
+        plan: None,
         runs,
     }
 }
@@ -378,6 +426,13 @@ pub fn run_recorded(
     let mut report = report(spec.seed, &preset, records);
     report.estimator =
         loaded.first().and_then(|(_, s)| s.cascade_for(Wheel::L1)).map(|c| c.describe()).unwrap_or_default();
+    report.plan = Some(SweepPlan {
+        maneuvers: spec.maneuvers.clone(),
+        speeds_kmh: spec.speeds_kmh.clone(),
+        vehicle: spec.vehicle.display().to_string(),
+        vehicle_digest: loaded.first().map(|(_, s)| vehicle_digest(s)).unwrap_or_default(),
+        shard: spec.shard,
+    });
     Ok(SweepOutcome { report, traces })
 }
 
@@ -527,21 +582,103 @@ fn verdict_text(summary: &serde_json::Value) -> String {
     format!("{passed} ({})", v["offset_convention"].as_str().unwrap_or(""))
 }
 
-/// Joins the JSON parts of a sharded sweep.
-pub fn merge(parts: &[SweepReport]) -> Result<SweepReport> {
-    let first = parts.first().ok_or_else(|| Error::usage("merge needs at least one part"))?;
-    let mut runs = Vec::new();
-    for p in parts {
-        if p.seed != first.seed || p.sensor_preset != first.sensor_preset || p.estimator != first.estimator {
-            return Err(Error::usage(
-                "the parts come from sweeps with different seeds, sensor presets or estimators",
+/// A merged sweep and what the merge found worth saying.
+pub struct Merged {
+    pub report: SweepReport,
+    /// Runs given twice (kept once) and runs of the plan no part holds.
+    pub warnings: Vec<String>,
+}
+
+/// Joins the JSON parts of a sharded sweep (each with the file it came from,
+/// for the messages). The parts must come from one sweep: the same seed,
+/// sensor preset, estimator and plan (maneuvers, speeds, vehicle); a run
+/// given twice must be the same run.
+pub fn merge(parts: &[(PathBuf, SweepReport)]) -> Result<Merged> {
+    let (first_path, first) = parts.first().ok_or_else(|| Error::usage("merge needs at least one part"))?;
+    // The sweep a part belongs to: its plan, whichever slice it ran and
+    // wherever the vehicle file was (the digest says it is the same car).
+    let sweep_of =
+        |r: &SweepReport| r.plan.clone().map(|p| SweepPlan { shard: None, vehicle: String::new(), ..p });
+    let mut warnings = Vec::new();
+    let mut runs: BTreeMap<usize, (&Path, &RunRecord)> = BTreeMap::new();
+    for (path, p) in parts {
+        let differs = |what: &str, ours: String, theirs: String| {
+            Error::Input(InputError::new(
+                path,
+                format!(
+                    "not a part of the same sweep as {}: {what} {ours} (there: {theirs})",
+                    first_path.display()
+                ),
+            ))
+        };
+        if p.seed != first.seed {
+            return Err(differs("seed", p.seed.to_string(), first.seed.to_string()));
+        }
+        if p.sensor_preset != first.sensor_preset {
+            return Err(differs("sensor preset", p.sensor_preset.clone(), first.sensor_preset.clone()));
+        }
+        if p.estimator != first.estimator {
+            return Err(differs("estimator", p.estimator.clone(), first.estimator.clone()));
+        }
+        if sweep_of(p) != sweep_of(first) {
+            let show = |r: &SweepReport| match &r.plan {
+                Some(q) => format!(
+                    "{:?} at {:?} km/h, vehicle {} ({})",
+                    q.maneuvers, q.speeds_kmh, q.vehicle, q.vehicle_digest
+                ),
+                None => "no plan (an older itire)".into(),
+            };
+            return Err(differs("plan", show(p), show(first)));
+        }
+        for r in &p.runs {
+            match runs.get(&r.index) {
+                None => {
+                    runs.insert(r.index, (path, r));
+                }
+                Some((other, kept)) => {
+                    let same = kept.maneuver == r.maneuver
+                        && kept.speed_kmh.to_bits() == r.speed_kmh.to_bits()
+                        && serde_json::to_value(kept).ok() == serde_json::to_value(r).ok();
+                    if !same {
+                        return Err(Error::Input(InputError::new(
+                            path,
+                            format!(
+                                "run {} differs from the run {} holds under that number",
+                                r.index,
+                                other.display()
+                            ),
+                        )));
+                    }
+                    warnings.push(format!(
+                        "run {} ({} at {} km/h) is in both {} and {}: kept once",
+                        r.index,
+                        r.maneuver,
+                        r.speed_kmh,
+                        other.display(),
+                        path.display()
+                    ));
+                }
+            }
+        }
+    }
+    let plan = first.plan.clone().map(|p| SweepPlan { shard: None, ..p });
+    if let Some(plan) = &plan {
+        let missing: Vec<String> = (0..plan.runs_planned())
+            .filter(|j| !runs.contains_key(j))
+            .filter_map(|j| plan.run_of(j).map(|(m, v)| format!("{m} at {v} km/h")))
+            .collect();
+        if !missing.is_empty() {
+            warnings.push(format!(
+                "{} of {} runs of the sweep are missing (the tables are over the rest): {}",
+                missing.len(),
+                plan.runs_planned(),
+                missing.join(", ")
             ));
         }
-        runs.extend(p.runs.iter().cloned());
     }
-    runs.sort_by_key(|r| r.index);
-    runs.dedup_by_key(|r| r.index);
+    let runs = runs.into_values().map(|(_, r)| r.clone()).collect();
     let mut merged = report(first.seed, &first.sensor_preset, runs);
     merged.estimator = first.estimator.clone();
-    Ok(merged)
+    merged.plan = plan;
+    Ok(Merged { report: merged, warnings })
 }

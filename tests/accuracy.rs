@@ -170,12 +170,60 @@ fn shards_merge_into_the_whole() {
     small.maneuvers = vec!["lc".into()];
     small.speeds_kmh = vec![30.0, 50.0];
     let whole = sweep::run(&small, 2, false).unwrap().report;
-    let mut parts = Vec::new();
-    for i in 1..=2 {
-        let mut s = small.clone();
-        s.shard = Some((i, 2));
-        parts.push(sweep::run(&s, 1, false).unwrap().report);
-    }
+    let parts = shards_of(&small);
     let merged = sweep::merge(&parts).unwrap();
-    assert_eq!(serde_json::to_string(&merged).unwrap(), serde_json::to_string(&whole).unwrap());
+    assert!(merged.warnings.is_empty(), "{:?}", merged.warnings);
+    assert_eq!(serde_json::to_string(&merged.report).unwrap(), serde_json::to_string(&whole).unwrap());
+}
+
+/// The two halves of `spec`, named `part1.json` and `part2.json`.
+fn shards_of(spec: &SweepSpec) -> Vec<(std::path::PathBuf, SweepReport)> {
+    (1..=2)
+        .map(|i| {
+            let mut s = spec.clone();
+            s.shard = Some((i, 2));
+            (format!("part{i}.json").into(), sweep::run(&s, 1, false).unwrap().report)
+        })
+        .collect()
+}
+
+/// Parts of different sweeps are refused naming the part; a missing or a
+/// repeated part is merged with a warning that says which runs.
+#[test]
+fn merge_refuses_parts_of_different_sweeps_and_names_missing_runs() {
+    let mut small = spec(None);
+    small.maneuvers = vec!["lc".into()];
+    small.speeds_kmh = vec![30.0, 50.0];
+    let parts = shards_of(&small);
+
+    let only_first = sweep::merge(&parts[..1]).unwrap();
+    assert_eq!(only_first.report.runs.len(), 1);
+    assert!(
+        only_first.warnings.iter().any(|w| w.contains("1 of 2 runs") && w.contains("lc at 50 km/h")),
+        "{:?}",
+        only_first.warnings
+    );
+
+    let twice =
+        [parts[0].clone(), parts[1].clone(), (parts[1].0.with_file_name("again.json"), parts[1].1.clone())];
+    let merged = sweep::merge(&twice).unwrap();
+    assert_eq!(merged.report.runs.len(), 2);
+    assert!(
+        merged.warnings.iter().any(|w| w.contains("kept once") && w.contains("again.json")),
+        "{:?}",
+        merged.warnings
+    );
+
+    let mut other_seed = small.clone();
+    other_seed.seed = 2;
+    let mut other_speeds = small.clone();
+    other_speeds.speeds_kmh = vec![30.0, 80.0];
+    for (other, what) in [(other_seed, "seed"), (other_speeds, "plan")] {
+        let mut mixed = vec![parts[0].clone()];
+        mixed.push(("stray.json".into(), shards_of(&other).remove(1).1));
+        let e = sweep::merge(&mixed).err().unwrap_or_else(|| panic!("parts with another {what} were merged"));
+        assert_eq!(e.exit_code(), 2);
+        let m = e.to_string();
+        assert!(m.contains("stray.json") && m.contains("part1.json") && m.contains(what), "{m}");
+    }
 }

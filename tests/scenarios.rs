@@ -125,7 +125,10 @@ fn unusable_command_lines_are_refused_before_running() {
     let cases: [(&[&str], &str); 7] = [
         (&["sweep", "--jobs", "0"], "--jobs"),
         (&["sweep", "--speeds=30,-5"], "--speeds"),
-        (&["sweep", "--maneuvers", "dlc,dcl"], "no built-in maneuver `dcl` (built-in: dlc, iso3888-2, lc, swd)"),
+        (
+            &["sweep", "--maneuvers", "dlc,dcl"],
+            "no built-in maneuver `dcl` (built-in: dlc, iso3888-2, lc, swd)",
+        ),
         (&["run", "lc", "--speed-kmh", "400"], "--speed-kmh"),
         (&["sweep", "--maneuvers", "lc", "--speeds", "30", "--out", folder], "not a regular file"),
         (&["rig", "--unit", "L3", "--out", rig_out.to_str().unwrap()], "--unit"),
