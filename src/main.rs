@@ -104,7 +104,8 @@ struct RunArgs {
     speed_kmh: Option<f64>,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Write time series (car state, driver inputs, per-wheel TireState and estimate) as CSV here.
+    /// Folder for the CSV files: timeseries.csv (car state, driver inputs, per-wheel
+    /// TireState), features.csv (per passage) and estimates.csv (estimate and truth).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Print the summary as one JSON object.
@@ -220,6 +221,12 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let scenario =
         Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?;
+    if let (None, Some(dir)) = (&scenario.estimator, &scenario.estimator_dir) {
+        eprintln!(
+            "warning: no calibrated estimator in {}: the run has no estimates (`itire calibrate` makes one)",
+            dir.display()
+        );
+    }
     use itire::record::rerun::{RerunOptions, Sink};
     let sink = match (&a.rrd, &a.connect, a.spawn) {
         (Some(p), _, _) => Some(Sink::File(p.clone())),

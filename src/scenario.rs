@@ -168,6 +168,9 @@ pub struct Scenario {
     /// The calibrated estimator of each axle's tire (front, rear), when the
     /// vehicle has one.
     pub estimator: Option<[Arc<Cascade>; 2]>,
+    /// Where the vehicle's estimator is, or was looked for (none when the
+    /// vehicle file names no estimator).
+    pub estimator_dir: Option<PathBuf>,
     pub settings: CosimSettings,
 }
 
@@ -192,16 +195,25 @@ impl Scenario {
         let speed_kmh = speed_kmh.unwrap_or_else(|| maneuver.default_speed_kmh());
         check_speed(speed_kmh, "--speed-kmh")?;
         let sensor = sensor_config(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
-        let estimator = match &vehicle.config.estimator {
-            Some(e) => {
-                let dir =
-                    estimator_dir(&vehicle.base_dir.join(&e.dir), &vehicle.config.sensor, sensor_preset);
-                let front = dir.join(AXLE_DIRS[0]);
-                let rear = dir.join(AXLE_DIRS[1]);
-                if front.join(MANIFEST).exists() && rear.join(MANIFEST).exists() {
-                    Some([cached_cascade(&front)?, cached_cascade(&rear)?])
-                } else {
-                    None
+        let estimator_dir =
+            vehicle.config.estimator.as_ref().map(|e| {
+                estimator_dir(&vehicle.base_dir.join(&e.dir), &vehicle.config.sensor, sensor_preset)
+            });
+        let estimator = match &estimator_dir {
+            Some(dir) => {
+                let [front, rear] = AXLE_DIRS.map(|a| dir.join(a));
+                match (front.join(MANIFEST).exists(), rear.join(MANIFEST).exists()) {
+                    (true, true) => Some([cached_cascade(&front)?, cached_cascade(&rear)?]),
+                    (false, false) => None,
+                    // Half an estimator is a broken calibration, not none.
+                    (has_front, _) => {
+                        let missing = if has_front { &rear } else { &front };
+                        return Err(InputError::new(
+                            missing.join(MANIFEST),
+                            "missing, while the other axle's estimator is there: run `itire calibrate` again",
+                        )
+                        .into());
+                    }
                 }
             }
             None => None,
@@ -215,6 +227,7 @@ impl Scenario {
             seed,
             sensor,
             estimator,
+            estimator_dir,
             settings: CosimSettings::default(),
         })
     }

@@ -342,10 +342,11 @@ pub fn run_recorded(
         })
         .collect::<Result<_>>()?;
     let preset = loaded.first().map(|(_, s)| s.sensor.preset.clone()).unwrap_or_default();
-    if loaded.iter().any(|(_, s)| s.estimator.is_none()) {
-        return Err(Error::Other(
-            "the vehicle has no calibrated estimator: run `itire calibrate` first".into(),
-        ));
+    if let Some((_, s)) = loaded.iter().find(|(_, s)| s.estimator.is_none()) {
+        let at = s.estimator_dir.as_ref().map(|d| format!(" (none in {})", d.display())).unwrap_or_default();
+        return Err(Error::Other(format!(
+            "the vehicle has no calibrated estimator{at}: run `itire calibrate` first"
+        )));
     }
     let bar = if progress {
         let pb = indicatif::ProgressBar::new(loaded.len() as u64);

@@ -247,3 +247,35 @@ fn a_blow_up_stops_the_run_with_exit_code_3() {
     assert!(err.contains("simulation stopped at t ="), "{err}");
     assert!(err.contains("swd at 80 km/h, seed 1"), "the error does not name the run: {err}");
 }
+
+/// A vehicle whose estimator folder is missing runs without estimates and
+/// says so; one with only one axle's estimator is refused naming the other.
+#[test]
+fn a_missing_estimator_is_reported_and_half_of_one_is_refused() {
+    let path = bad_vehicle("no-estimator", |t| t.to_string());
+    let run = |p: &Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
+            .args(["run", "lc", "--speed-kmh", "30", "--json", "--vehicle", p.to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    let out = run(&path);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("warning: no calibrated estimator in") && err.contains("f3/estimator"), "{err}");
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["estimator"], serde_json::json!(false));
+
+    let builtin = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3/estimator/front"));
+    let front = path.parent().unwrap().join("f3/estimator/front");
+    std::fs::create_dir_all(&front).unwrap();
+    for f in std::fs::read_dir(builtin).unwrap() {
+        let f = f.unwrap().path();
+        std::fs::copy(&f, front.join(f.file_name().unwrap())).unwrap();
+    }
+    let out = run(&path);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("f3/estimator/rear/manifest.json") && err.contains("missing"), "{err}");
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+}
