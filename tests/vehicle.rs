@@ -205,8 +205,9 @@ fn bad_vehicle(name: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf 
 #[test]
 fn bad_vehicle_files_name_file_line_and_field() {
     type Edit = Box<dyn Fn(&str) -> String>;
-    let cases: [(&str, Edit, &str); 3] = [
+    let cases: [(&str, Edit, &str); 4] = [
         ("unknown", Box::new(|t: &str| t.replace("mass_kg = 565.0", "mass_kgs = 565.0")), "mass_kgs"),
+        ("preset", Box::new(|t: &str| t.replace("{ seed-daq =", "{ seed-dac =")), "seed-dac"),
         ("missing", Box::new(|t: &str| t.replace("cg_height_m = 0.30", "")), "cg_height_m"),
         ("range", Box::new(|t: &str| t.replace("mass_kg = 565.0", "mass_kg = -5.0")), "mass_kg"),
     ];

@@ -365,12 +365,16 @@ fn check_nonneg(v: f64, field: &str) -> Result<(), InputError> {
     if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(err(field, format!("must be ≥ 0, got {v}"))) }
 }
 
+/// The named sensor presets.
+pub const PRESETS: [&str; 2] = ["modern", "seed-daq"];
+
 impl SensorConfig {
     /// A named preset: `"modern"` (default) or `"seed-daq"`.
     pub fn preset(name: &str) -> Result<SensorConfig, InputError> {
-        match name {
-            "modern" | "seed-daq" => Ok(SensorConfig { preset: name.into(), ..Default::default() }),
-            _ => Err(err("preset", format!("unknown preset `{name}` (expected `modern` or `seed-daq`)"))),
+        if PRESETS.contains(&name) {
+            Ok(SensorConfig { preset: name.into(), ..Default::default() })
+        } else {
+            Err(err("preset", format!("unknown preset `{name}` (expected `modern` or `seed-daq`)")))
         }
     }
 

@@ -217,6 +217,21 @@ impl VehicleConfig {
                 return Err(e);
             }
         }
+        let presets = self.estimator.iter().flat_map(|e| e.cascade_by_preset.keys());
+        if let Some(p) = presets.into_iter().find(|p| !crate::sensor::config::PRESETS.contains(&p.as_str())) {
+            let mut e = InputError::new(
+                path,
+                format!(
+                    "unknown sensor preset `{p}`: expected one of {}",
+                    crate::sensor::config::PRESETS.join(", ")
+                ),
+            )
+            .field(format!("estimator.cascade_by_preset.{p}"));
+            if let Some(line) = line_of_key(text, p).or_else(|| line_of_key(text, "cascade_by_preset")) {
+                e = e.at_line(line);
+            }
+            return Err(e);
+        }
         Ok(())
     }
 }
