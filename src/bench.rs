@@ -3,7 +3,7 @@
 //! simulations, the vehicle-only run for the cost of the in-the-loop parts.
 
 use crate::cosim::{self, RunOptions};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::estimator::cascade::Cascade;
 use crate::scenario::{AXLE_DIRS, Scenario, default_vehicle_path, maneuver_path};
 use crate::sweep::{self, SweepSpec};
@@ -64,7 +64,16 @@ pub fn vehicle_10s() -> Result<f64> {
     }
 }
 
+/// The benchmarks `--only` can name.
+const BENCHMARKS: [&str; 8] = ["all", "vehicle", "run", "sweep", "tire", "sensor", "fuzzy", "rerun"];
+
 pub fn run(a: &BenchArgs) -> Result<()> {
+    if let Some(o) = a.only.iter().find(|o| !BENCHMARKS.contains(&o.as_str())) {
+        return Err(Error::usage(format!("--only `{o}`: expected one of {}", BENCHMARKS.join(", "))));
+    }
+    if a.repeat == 0 {
+        return Err(Error::usage("--repeat 0: expected at least 1 repetition"));
+    }
     let want = |k: &str| a.only.iter().any(|o| o == "all" || o == k);
     println!(
         "# itire bench ({} logical cores)\n",

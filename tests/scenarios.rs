@@ -122,8 +122,10 @@ fn unusable_command_lines_are_refused_before_running() {
     std::fs::create_dir_all(&dir).unwrap();
     let folder = dir.to_str().unwrap();
     let rig_out = dir.join("rig");
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 9] = [
         (&["sweep", "--jobs", "0"], "--jobs"),
+        (&["bench", "--only", "sensors"], "--only `sensors`: expected one of all, vehicle"),
+        (&["bench", "--repeat", "0"], "--repeat"),
         (&["sweep", "--speeds=30,-5"], "--speeds"),
         (
             &["sweep", "--maneuvers", "dlc,dcl"],
