@@ -464,6 +464,8 @@ impl TireParams {
         let mut section = String::new();
         // key -> index into p.raw of its last occurrence (parse time only).
         let mut index: HashMap<String, usize> = HashMap::new();
+        // (namespace, key) -> line of its first occurrence; see `namespace`.
+        let mut seen: HashMap<(String, String), usize> = HashMap::new();
         let mut last_line = 0usize;
 
         for (i, line) in text.lines().enumerate() {
@@ -500,6 +502,20 @@ impl TireParams {
             let value_str = body[eq + 1..].trim();
             if value_str.is_empty() {
                 return Err(InputError::new(path, "missing value after `=`").at_line(n).field(key));
+            }
+            // A repeat would silently override the first value. The keys the
+            // equations read share one namespace whatever their section (the
+            // reader ignores sections); other keys, and [UNITS], are per section.
+            let reads = p.slot(&key).is_some()
+                || matches!(key.as_str(), "FITTYP" | "TYRESIDE" | "PROPERTY_FILE_FORMAT");
+            let namespace = if reads && section != "UNITS" { "*".to_string() } else { section.clone() };
+            if let Some(first) = seen.insert((namespace, key.clone()), n) {
+                return Err(InputError::new(
+                    path,
+                    format!("`{key}` is set twice: first on line {first}, again here; keep one"),
+                )
+                .at_line(n)
+                .field(key));
             }
             let value = parse_value(value_str);
 

@@ -273,3 +273,26 @@ fn pac2002_without_fittyp() {
     let mf = MagicFormula::new(p, MfOptions::default());
     assert_eq!(mf.contact_patch(1000.0, 0.0).1, 0.1905 / 2.0);
 }
+
+#[test]
+fn repeated_keys_name_both_lines() {
+    // Within a section: PDY1 again right after itself.
+    let text = set_key(&fsae_original_text(), "PDY1", "3\nPDY1 = 9.9");
+    let first = line_of(&text, "PDY1");
+    let e = parse_err(&text);
+    assert_eq!((e.field.as_deref(), e.line), (Some("PDY1"), Some(first + 1)), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("/data/bad.tir") && msg.contains(&format!("line {first}")), "{msg}");
+    // A key the equations read, again in another section: it would override too.
+    let text = set_key(&fsae_original_text(), "QSY1", "0.01\nLMUY = 0.6");
+    let e = parse_err(&text);
+    assert_eq!(e.field.as_deref(), Some("LMUY"), "{e}");
+    assert!(e.to_string().contains(&format!("line {}", line_of(&text, "LMUY"))), "{e}");
+    // Same in any case, and in a section of its own kind ([UNITS] twice).
+    let text = set_key(&fsae_original_text(), "PCX1", "1.5\npcx1 = 1.6");
+    assert_eq!(parse_err(&text).field.as_deref(), Some("PCX1"));
+    let text = fsae_original_text().replacen("[UNITS]", "[UNITS]\nLENGTH = 'meter'", 1);
+    assert_eq!(parse_err(&text).field.as_deref(), Some("LENGTH"));
+    // [UNITS] MASS and [INERTIA] MASS are different keys (the reference files).
+    assert!(parse(&fsae_original_text()).raw.iter().filter(|e| e.key == "MASS").count() == 2);
+}
