@@ -517,6 +517,7 @@ impl TireParams {
                 .at_line(n)
                 .field(key));
             }
+            check_quotes(value_str).map_err(|m| InputError::new(path, m).at_line(n).field(&key))?;
             let value = parse_value(value_str);
 
             if section == "UNITS" {
@@ -757,6 +758,22 @@ fn is_identifier(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// A quoted value must be one `'text'` or `"text"`: an unclosed quote would
+/// swallow the rest of the line (its `$` comment included) into the text.
+fn check_quotes(s: &str) -> Result<(), String> {
+    let Some(q) = s.chars().find(|&c| c == '\'' || c == '"') else {
+        return Ok(());
+    };
+    let inner = s.strip_prefix(q).and_then(|r| r.strip_suffix(q));
+    match inner {
+        Some(inner) if !inner.contains(q) => Ok(()),
+        _ if s.starts_with(q) && !s[1..].contains(q) => {
+            Err(format!("unclosed quote in `{s}`: expected a closing {q} on the same line"))
+        }
+        _ => Err(format!("expected one quoted text ({q}text{q}) or a number, got `{s}`")),
+    }
 }
 
 fn parse_value(s: &str) -> RawValue {

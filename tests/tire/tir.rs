@@ -296,3 +296,24 @@ fn repeated_keys_name_both_lines() {
     // [UNITS] MASS and [INERTIA] MASS are different keys (the reference files).
     assert!(parse(&fsae_original_text()).raw.iter().filter(|e| e.key == "MASS").count() == 2);
 }
+
+#[test]
+fn unclosed_quotes_name_their_line() {
+    // A text key the reader does not check, so only the quote can fail it;
+    // the `$` comment after the open quote must not end up in the text.
+    for (value, what) in [("'tir   $ file type", "unclosed"), ("\"tir", "unclosed"), ("'tir' 'x'", "quoted")]
+    {
+        let text = set_key(&fsae_original_text(), "FILE_TYPE", value);
+        let e = parse_err(&text);
+        assert_eq!(
+            (e.field.as_deref(), e.line),
+            (Some("FILE_TYPE"), Some(line_of(&text, "FILE_TYPE"))),
+            "{e}"
+        );
+        assert!(e.to_string().contains(what), "{value}: {e}");
+    }
+    // Closed quotes of either kind, empty text and an apostrophe inside double quotes are fine.
+    for value in ["'tir'", "\"tir\"", "''", "\"tyre's\""] {
+        parse(&set_key(&fsae_original_text(), "FILE_TYPE", value));
+    }
+}
