@@ -372,6 +372,9 @@ pub struct TireParams {
     pub c: MfCoeffs,
     /// Every `KEY = value` line, known or not, in file order.
     pub raw: Vec<RawEntry>,
+    /// What is worth a word but not a refusal (sections this reader does not
+    /// know); [`TireParams::from_file`] prints them.
+    pub warnings: Vec<InputError>,
 }
 
 impl Default for TireParams {
@@ -405,9 +408,40 @@ impl Default for TireParams {
             relax: RelaxModel::Structural,
             c: MfCoeffs::default(),
             raw: Vec::new(),
+            warnings: Vec::new(),
         }
     }
 }
+
+/// The sections of TYDEX / MF-Tyre / Adams PAC2002 property files. Tools add
+/// their own (Chrono's Goodyear files have `[GOODYEAR]`), so another name is
+/// a warning, not an error: it may also be a typo (`[UNTIS]` hides the units).
+const KNOWN_SECTIONS: &[&str] = &[
+    "MDI_HEADER",
+    "UNITS",
+    "MODEL",
+    "DIMENSION",
+    "OPERATING_CONDITIONS",
+    "TIRE_CONDITIONS",
+    "INERTIA",
+    "VERTICAL",
+    "STRUCTURAL",
+    "CONTACT_PATCH",
+    "SHAPE",
+    "BOTTOMING_CURVE",
+    "INFLATION_PRESSURE_RANGE",
+    "VERTICAL_FORCE_RANGE",
+    "LONG_SLIP_RANGE",
+    "SLIP_ANGLE_RANGE",
+    "INCLINATION_ANGLE_RANGE",
+    "SCALING_COEFFICIENTS",
+    "LONGITUDINAL_COEFFICIENTS",
+    "OVERTURNING_COEFFICIENTS",
+    "LATERAL_COEFFICIENTS",
+    "ROLLING_COEFFICIENTS",
+    "ALIGNING_COEFFICIENTS",
+    "TURNSLIP_COEFFICIENTS",
+];
 
 /// Keys whose value is text, not a number.
 const TEXT_KEYS: &[&str] =
@@ -417,7 +451,19 @@ impl TireParams {
     pub fn from_file(path: &Path) -> Result<TireParams, InputError> {
         let text =
             std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
-        Self::parse(&text, path)
+        let p = Self::parse(&text, path)?;
+        // Once per file and process: a sweep loads the vehicle for every run.
+        static WARNED: std::sync::Mutex<Vec<std::path::PathBuf>> = std::sync::Mutex::new(Vec::new());
+        if !p.warnings.is_empty()
+            && let Ok(mut warned) = WARNED.lock()
+            && !warned.iter().any(|w| w == path)
+        {
+            warned.push(path.to_path_buf());
+            for w in &p.warnings {
+                eprintln!("warning: {w}");
+            }
+        }
+        Ok(p)
     }
 
     /// Whether a tire mounted on `mounted` must be mirrored (its side is the
@@ -483,6 +529,18 @@ impl TireParams {
                     );
                 };
                 section = rest[..end].trim().to_ascii_uppercase();
+                if !KNOWN_SECTIONS.contains(&section.as_str()) {
+                    p.warnings.push(
+                        InputError::new(
+                            path,
+                            format!(
+                                "unknown section [{section}]: not a TYDEX / MF-Tyre section (a typo?); \
+                                 its keys are read as usual"
+                            ),
+                        )
+                        .at_line(n),
+                    );
+                }
                 continue;
             }
             let Some(eq) = body.find('=') else {

@@ -317,3 +317,20 @@ fn unclosed_quotes_name_their_line() {
         parse(&set_key(&fsae_original_text(), "FILE_TYPE", value));
     }
 }
+
+#[test]
+fn unknown_sections_are_a_warning_naming_the_line() {
+    // Tools add sections of their own ([GOODYEAR] in Chrono's files): kept, warned.
+    let text = fsae_original_text().replacen("[MODEL]", "[GOODYEAR]\nTEST_DEVICE = 'CALSPAN'\n[MODEL]", 1);
+    let p = parse(&text);
+    assert_eq!(p.warnings.len(), 1, "{:?}", p.warnings);
+    let w = &p.warnings[0];
+    assert_eq!(w.line, Some(text.lines().position(|l| l == "[GOODYEAR]").unwrap() + 1));
+    assert!(w.to_string().starts_with("test.tir:") && w.to_string().contains("[GOODYEAR]"), "{w}");
+    assert_eq!(p.raw_value("TEST_DEVICE").unwrap().section, "GOODYEAR");
+    // Every reference and vehicle file uses known sections only.
+    for file in every_tir_file() {
+        let p = TireParams::from_file(&file).unwrap();
+        assert!(p.warnings.is_empty(), "{}: {:?}", file.display(), p.warnings);
+    }
+}
