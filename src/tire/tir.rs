@@ -752,10 +752,54 @@ impl TireParams {
                     .field(k));
             }
         }
-        if self.version != MfVersion::Mf52 && self.nompres <= 0.0 {
-            return Err(InputError::new(path, format!("must be > 0, got {}", self.nompres))
-                .at_line(line_of(if has("NOMPRES") { "NOMPRES" } else { "IP_NOM" }))
-                .field("NOMPRES"));
+        // The MF 6.x pressure terms use dpi = (p − NOMPRES)/NOMPRES, and
+        // INFLPRES is the default p: both are absolute pressures.
+        if self.version != MfVersion::Mf52 {
+            for (keys, v) in [(["NOMPRES", "IP_NOM"], self.nompres), (["INFLPRES", "IP"], self.inflpres)] {
+                if v <= 0.0 {
+                    let k = keys.into_iter().find(|k| has(k)).unwrap_or(keys[0]);
+                    return Err(InputError::new(path, format!("pressure must be > 0 Pa, got {v}"))
+                        .at_line(line_of(k))
+                        .field(k));
+                }
+            }
+        }
+        if has("RIM_RADIUS") && !(0.0..self.unloaded_radius).contains(&self.rim_radius) {
+            return Err(InputError::new(
+                path,
+                format!(
+                    "must be >= 0 and below UNLOADED_RADIUS = {} (line {}), got {}",
+                    self.unloaded_radius,
+                    line_of("UNLOADED_RADIUS"),
+                    self.rim_radius
+                ),
+            )
+            .at_line(line_of("RIM_RADIUS"))
+            .field("RIM_RADIUS"));
+        }
+        // Scalings of magnitudes: a negative one turns a friction, stiffness,
+        // shape factor, trail, rolling resistance or relaxation length inside
+        // out (LMUV < 0 can divide by zero). Shift, curvature and camber
+        // scalings may be negative.
+        let c = &self.c;
+        for (k, v) in [
+            ("LCX", c.lcx),
+            ("LMUX", c.lmux),
+            ("LKX", c.lkx),
+            ("LCY", c.lcy),
+            ("LMUY", c.lmuy),
+            ("LKY", c.lky),
+            ("LTR", c.ltr),
+            ("LMY", c.lmy),
+            ("LSGKP", c.lsgkp),
+            ("LSGAL", c.lsgal),
+            ("LMUV", c.lmuv),
+        ] {
+            if v < 0.0 {
+                return Err(InputError::new(path, format!("scaling factor must be >= 0, got {v}"))
+                    .at_line(line_of(k))
+                    .field(k));
+            }
         }
         if self.c.lmuy == 0.0 {
             return Err(InputError::new(path, "must be non-zero (divides the trail slope)")

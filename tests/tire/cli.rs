@@ -159,3 +159,46 @@ fn runs_on_every_reference_and_vehicle_file() {
     }
     assert!(Path::new(env!("CARGO_BIN_EXE_itire")).exists());
 }
+
+#[test]
+fn repeats_quotes_impossible_values_exit_2_and_unknown_sections_warn() {
+    let dir = temp_dir("cli-checks");
+    let good = fsae_original_text();
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let line_of = |text: &str, key: &str| {
+        text.lines().position(|l| l.split('=').next().is_some_and(|k| k.trim() == key)).unwrap() + 1
+    };
+
+    let text = set_key(&good, "PDY1", "3\nPDY1 = 9.9");
+    let (first, p) = (line_of(&text, "PDY1"), write("repeat.tir", &text));
+    let (at, earlier) = (format!(":{}:", first + 1), format!("line {first}"));
+    assert_input_error(&itire(&["tire", &p, "--fz", "1000"]), &[&p, &at, "PDY1", &earlier]);
+
+    let text = set_key(&good, "FILE_TYPE", "'tir   $ comment");
+    let p = write("quote.tir", &text);
+    let at = format!(":{}:", line_of(&text, "FILE_TYPE"));
+    assert_input_error(&itire(&["tire", &p, "--fz", "1000"]), &[&p, &at, "FILE_TYPE", "unclosed quote"]);
+
+    for (key, value) in [("RIM_RADIUS", "0.3"), ("LMUY", "-0.6"), ("INFLPRES", "0")] {
+        let text = set_key(&good, key, value);
+        let p = write(&format!("{key}.tir"), &text);
+        let at = format!(":{}:", line_of(&text, key));
+        assert_input_error(&itire(&["tire", &p, "--fz", "1000", "--json"]), &[&p, &at, key, value]);
+    }
+
+    // An unknown section: one warning naming file and line, then the usual result.
+    let text = good.replacen("[MODEL]", "[GOODYEAR]\nTEST_DEVICE = 'CALSPAN'\n[MODEL]", 1);
+    let p = write("vendor.tir", &text);
+    let out = itire(&["tire", &p, "--fz", "1000", "--json"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let at = format!("{p}:{}:", text.lines().position(|l| l == "[GOODYEAR]").unwrap() + 1);
+    assert!(stderr.contains("warning") && stderr.contains(&at) && stderr.contains("[GOODYEAR]"), "{stderr}");
+    assert_eq!(stderr.matches("warning").count(), 1, "{stderr}");
+    let reference = json(&itire(&["tire", &write("plain.tir", &good), "--fz", "1000", "--json"]));
+    assert_eq!(json(&out)["fy"], reference["fy"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

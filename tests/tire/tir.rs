@@ -334,3 +334,40 @@ fn unknown_sections_are_a_warning_naming_the_line() {
         assert!(p.warnings.is_empty(), "{}: {:?}", file.display(), p.warnings);
     }
 }
+
+#[test]
+fn impossible_values_name_key_and_line() {
+    for (key, value, needle) in [
+        ("RIM_RADIUS", "0.26", "UNLOADED_RADIUS"), // = the free radius
+        ("RIM_RADIUS", "0.3", "UNLOADED_RADIUS"),
+        ("RIM_RADIUS", "-0.1", ">= 0"),
+        ("LMUY", "-0.6", ">= 0"),
+        ("LMUX", "-1", ">= 0"),
+        ("LKY", "-1", ">= 0"),
+        ("LCX", "-1", ">= 0"),
+        ("LMY", "-1", ">= 0"),
+        ("INFLPRES", "0", "> 0"),
+        ("INFLPRES", "-85000", "> 0"),
+        ("NOMPRES", "0", "> 0"),
+        ("NOMPRES", "-1", "> 0"),
+    ] {
+        let text = set_key(&fsae_original_text(), key, value);
+        let e = parse_err(&text);
+        assert_eq!(
+            (e.field.as_deref(), e.line),
+            (Some(key), Some(line_of(&text, key))),
+            "{key} = {value}: {e}"
+        );
+        assert!(e.to_string().contains(needle) && e.to_string().contains(value), "{key} = {value}: {e}");
+    }
+    // What may be negative or zero stays accepted: shifts, curvatures, camber
+    // scalings, a zero shape or stiffness scaling, a rim radius just inside.
+    for (key, value) in [("LHY", "-1"), ("LEY", "-0.5"), ("LKYC", "-1"), ("LVX", "-1"), ("LCX", "0")] {
+        parse(&set_key(&fsae_original_text(), key, value));
+    }
+    assert_eq!(parse(&set_key(&fsae_original_text(), "RIM_RADIUS", "0.2599")).rim_radius, 0.2599);
+    // MF 5.2 has no pressure terms: an IP of 0 there is not used, so not refused.
+    let mut t = set_key(&mf52_text(), "INFLPRES", "0");
+    t = set_key(&t, "NOMPRES", "0");
+    assert_eq!(parse(&t).version, MfVersion::Mf52);
+}
