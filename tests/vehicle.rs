@@ -230,6 +230,37 @@ fn bad_vehicle_files_name_file_line_and_field() {
 }
 
 #[test]
+fn a_missing_tire_file_names_the_vehicle_file_and_field() {
+    for (field, from, to) in [
+        ("front_file", "front_file = \"f3_front.tir\"", "front_file = \"nope_front.tir\""),
+        ("rear_file", "rear_file = \"f3_rear.tir\"", "rear_file = \"tires\""), // a folder
+    ] {
+        let path = bad_vehicle(field, |t| {
+            assert!(t.contains(from), "{from}");
+            t.replace(from, to)
+        });
+        std::fs::create_dir_all(path.parent().unwrap().join("tires")).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let line = text.lines().position(|l| l.starts_with(field)).unwrap() + 1;
+        let missing = path.parent().unwrap().join(to.split('"').nth(1).unwrap());
+        let err = VehicleModel::load(&path).expect_err(field);
+        assert_eq!(
+            (err.file.as_path(), err.line, err.field.as_deref()),
+            (path.as_path(), Some(line), Some(field))
+        );
+        assert!(err.message.contains(missing.to_str().unwrap()), "{err}");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
+            .args(["run", "lc", "--vehicle", path.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        let at = format!("{}:{line}: field `{field}`", path.display());
+        assert!(stderr.contains(&at) && stderr.contains(missing.to_str().unwrap()), "{stderr}");
+    }
+}
+
+#[test]
 fn a_blow_up_stops_the_run_with_exit_code_3() {
     // A car with almost no roll stiffness and a huge CG height rolls over.
     let path = bad_vehicle("rollover", |t| {

@@ -163,7 +163,8 @@ impl VehicleConfig {
         Ok(cfg)
     }
 
-    /// Range checks; `text` is used to find the line of the offending field.
+    /// Range checks and the tire files' presence; `text` is used to find the
+    /// line of the offending field.
     pub fn validate(&self, path: &Path, text: &str) -> Result<(), InputError> {
         let c = &self.chassis;
         let s = &self.suspension;
@@ -231,6 +232,19 @@ impl VehicleConfig {
                 e = e.at_line(line);
             }
             return Err(e);
+        }
+        // A tire file that is not there is this file's mistake: name the field.
+        let base = path.parent().unwrap_or(Path::new("."));
+        for (field, file) in [("front_file", &self.tires.front_file), ("rear_file", &self.tires.rear_file)] {
+            let tir = base.join(file);
+            if !tir.is_file() {
+                let why = std::fs::metadata(&tir).map_or_else(|e| e.to_string(), |_| "not a file".into());
+                let mut e = InputError::new(path, format!("tire file {}: {why}", tir.display())).field(field);
+                if let Some(line) = line_of_key(text, field) {
+                    e = e.at_line(line);
+                }
+                return Err(e);
+            }
         }
         Ok(())
     }
