@@ -102,12 +102,27 @@ fn bad_fis_files_name_file_line_and_keyword() {
         ("NumInputs", "NumInputs=2", "NumInputs"),
         ("NumRules", "NumRules=5", "NumRules"),
         ("Version", "Colour=2", "Colour"),
+        ("NumMFs", "NumMFs=4", "NumMFs"),
+        ("NumMFs", "NumMFs=1", "NumMFs"),
     ];
     for (from, to, kw) in cases {
         let (text, line) = edit(FIS_OK, from, to);
         let e = fis::parse(&text, Path::new("bad.fis")).expect_err(to);
         check(&e.to_string(), "bad.fis", line, kw);
     }
+}
+
+#[test]
+fn fis_num_mfs_must_match_the_mf_lines() {
+    // [Output1] declares 3 but has 2: the error names the section, the count
+    // expected and the count found.
+    let at = FIS_OK.find("[Output1]").unwrap();
+    let text = format!("{}{}", &FIS_OK[..at], FIS_OK[at..].replacen("NumMFs=2", "NumMFs=3", 1));
+    let line = text.lines().position(|l| l == "NumMFs=3").unwrap() + 1;
+    let e = fis::parse(&text, Path::new("count.fis")).unwrap_err();
+    check(&e.to_string(), "count.fis", line, "NumMFs");
+    let msg = e.to_string();
+    assert!(msg.contains("[Output1]") && msg.contains("expects 3") && msg.contains("found 2"), "{msg}");
 }
 
 #[test]

@@ -50,6 +50,8 @@ struct VarBuild {
     default: f64,
     hold: bool,
     line: usize,
+    /// `NumMFs=` (count, line), checked against the MF lines found.
+    num_mfs: Option<(usize, usize)>,
 }
 
 impl VarBuild {
@@ -64,6 +66,7 @@ impl VarBuild {
             default: f64::NAN,
             hold: false,
             line,
+            num_mfs: None,
         }
     }
 
@@ -238,9 +241,7 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                 match key {
                     "Name" => v.name = Some(unquote(value)),
                     "Range" => v.range = Some(parse_range(value).map_err(|m| err(ln, key, m))?),
-                    "NumMFs" => {
-                        int(value)?;
-                    }
+                    "NumMFs" => v.num_mfs = Some((int(value)?, ln)),
                     "LockRange" => v.lock_range = flag(value)?,
                     "Enabled" => {
                         if !flag(value)? {
@@ -286,12 +287,24 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
     };
     let inputs = finish(inputs, "Input")?;
     let outputs = finish(outputs, "Output")?;
-    let terms = |mut t: Vec<(usize, Term)>, line: usize| -> Result<Vec<Term>, InputError> {
+    // The terms of `v`, the variable of section [`section`], in MF order.
+    let terms = |v: &mut VarBuild, section: &str| -> Result<Vec<Term>, InputError> {
+        let mut t = std::mem::take(&mut v.terms);
         t.sort_by_key(|(k, _)| *k);
         for (j, (k, _)) in t.iter().enumerate() {
             if *k != j + 1 {
-                return Err(err(line, &format!("MF{}", j + 1), format!("MF{} is missing", j + 1)));
+                return Err(err(v.line, &format!("MF{}", j + 1), format!("MF{} is missing", j + 1)));
             }
+        }
+        if let Some((n, ln)) = v.num_mfs
+            && n != t.len()
+        {
+            let found = t.len();
+            return Err(err(
+                ln,
+                "NumMFs",
+                format!("[{section}] expects {n} MF lines (MF1..MF{n}), found {found}"),
+            ));
         }
         Ok(t.into_iter().map(|(_, t)| t).collect())
     };
@@ -304,19 +317,14 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
         disjunction: disj,
         implication: imp,
     };
-    for v in inputs {
+    for (i, mut v) in inputs.into_iter().enumerate() {
         let (min, max) = v.range.unwrap();
-        def.inputs.push(InputVariable {
-            name: v.name.unwrap(),
-            min,
-            max,
-            lock_range: v.lock_range,
-            terms: terms(v.terms, v.line)?,
-        });
+        let terms = terms(&mut v, &format!("Input{}", i + 1))?;
+        def.inputs.push(InputVariable { name: v.name.unwrap(), min, max, lock_range: v.lock_range, terms });
     }
-    for v in outputs {
+    for (o, mut v) in outputs.into_iter().enumerate() {
         let (min, max) = v.range.unwrap();
-        let terms = terms(v.terms, v.line)?;
+        let terms = terms(&mut v, &format!("Output{}", o + 1))?;
         let defuzz =
             if terms.iter().all(|t| t.mf.is_piecewise_linear()) { Defuzz::Exact } else { Defuzz::MATLAB };
         def.outputs.push(OutputVariable {
