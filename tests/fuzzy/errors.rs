@@ -95,6 +95,9 @@ fn bad_fis_files_name_file_line_and_keyword() {
         ("MF1='lo':'trimf',[-1 0 1]", "MF1='lo':'trimf',[-1 0]", "MF1"),
         ("MF1='lo':'trimf',[-1 0 1]", "MF1='lo':'trimf',[1 0 -1]", "MF1"),
         ("Range=[0 1]", "Range=[0 one]", "Range"),
+        ("Range=[0 1]", "Range=[1 0]", "Range"),
+        ("Range=[0 1]", "Range=[1 1]", "Range"),
+        ("Range=[0 1]", "Range=[0 inf]", "Range"),
         ("1, 1 (1) : 1", "1.2, 1 (1) : 1", "hedge"),
         ("1, 1 (1) : 1", "1, 1 (1) : 3", "connective"),
         ("1, 1 (1) : 1", "3, 1 (1) : 1", "rule"),
@@ -110,6 +113,18 @@ fn bad_fis_files_name_file_line_and_keyword() {
         let e = fis::parse(&text, Path::new("bad.fis")).expect_err(to);
         check(&e.to_string(), "bad.fis", line, kw);
     }
+}
+
+#[test]
+fn inverted_ranges_say_what_is_expected() {
+    let (text, line) = edit(FIS_OK, "Range=[0 1]", "Range=[1 0]");
+    let msg = fis::parse(&text, Path::new("range.fis")).unwrap_err().to_string();
+    check(&msg, "range.fis", line, "Range");
+    assert!(msg.contains("[1, 0]") && msg.contains("min < max"), "{msg}");
+    let (text, line) = edit(FLL_OK, "range: 0 1", "  range: 1 0");
+    let msg = fll::parse(&text, Path::new("range.fll")).unwrap_err().to_string();
+    check(&msg, "range.fll", line, "range");
+    assert!(msg.contains("min < max"), "{msg}");
 }
 
 #[test]
@@ -170,6 +185,8 @@ fn bad_fll_files_name_file_line_and_keyword() {
         ("aggregation", "  aggregation: DrasticSum", "aggregation"),
         ("activation", "  activation: Highest 2", "activation"),
         ("range: 0 1", "  range: 0", "range"),
+        ("range: 0 1", "  range: 1 0", "range"),
+        ("range: 0 1", "  range: nan 1", "range"),
         ("enabled: true", "  enabled: maybe", "enabled"),
         ("default", "  frobnicate: 3", "frobnicate"),
     ];

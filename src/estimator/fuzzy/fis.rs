@@ -21,6 +21,7 @@ use super::fll::parse_num;
 use super::fmt_num;
 use super::model::{
     Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
+    check_range,
 };
 use super::terms::{Mf, Term};
 use crate::error::InputError;
@@ -389,7 +390,7 @@ fn parse_numbers_into(v: &str, out: &mut Vec<f64>) -> Result<(), String> {
 
 fn parse_range(v: &str) -> Result<(f64, f64), String> {
     match parse_vector(v)?.as_slice() {
-        [a, b] => Ok((*a, *b)),
+        &[a, b] => check_range(a, b).map(|()| (a, b)),
         _ => Err(format!("expected `[min max]`, found `{v}`")),
     }
 }

@@ -9,6 +9,7 @@ use std::path::Path;
 use super::fmt_num;
 use super::model::{
     Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
+    check_range,
 };
 use super::terms::{Mf, Term};
 use crate::error::InputError;
@@ -201,7 +202,8 @@ fn parse_range(v: &str) -> Result<(f64, f64), String> {
     if nums.len() != 2 {
         return Err(format!("expected `min max`, found `{v}`"));
     }
-    Ok((parse_num(nums[0])?, parse_num(nums[1])?))
+    let (min, max) = (parse_num(nums[0])?, parse_num(nums[1])?);
+    check_range(min, max).map(|()| (min, max))
 }
 
 fn parse_tnorm(v: &str, allow_none: bool) -> Result<TNorm, String> {

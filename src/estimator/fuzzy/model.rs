@@ -226,11 +226,7 @@ impl EngineDef {
         }
         let mut names: Vec<&str> = Vec::new();
         let ranged = |name: &str, min: f64, max: f64| {
-            if min.is_finite() && max.is_finite() && min < max {
-                Ok(())
-            } else {
-                Err(format!("variable `{name}`: range [{min}, {max}] must be finite with min < max"))
-            }
+            check_range(min, max).map_err(|e| format!("variable `{name}`: {e}"))
         };
         for v in &self.inputs {
             ranged(&v.name, v.min, v.max)?;
@@ -292,6 +288,16 @@ impl EngineDef {
             }
         }
         Ok(())
+    }
+}
+
+/// A variable's range: finite, `min < max` (the file readers check it at
+/// its line too).
+pub fn check_range(min: f64, max: f64) -> Result<(), String> {
+    if min.is_finite() && max.is_finite() && min < max {
+        Ok(())
+    } else {
+        Err(format!("range [{min}, {max}]: expected two finite numbers with min < max"))
     }
 }
 
