@@ -128,6 +128,29 @@ fn inverted_ranges_say_what_is_expected() {
 }
 
 #[test]
+fn bad_term_parameters_say_what_is_expected() {
+    let fis_case = |to: &str| {
+        let (text, line) = edit(FIS_OK, "MF1='lo':'trimf',[-1 0 1]", to);
+        let msg = fis::parse(&text, Path::new("mf.fis")).unwrap_err().to_string();
+        check(&msg, "mf.fis", line, "MF1");
+        msg
+    };
+    let msg = fis_case("MF1='lo':'trimf',[1 0 -1]");
+    assert!(msg.contains("a=1 b=0 c=-1") && msg.contains("a ≤ b ≤ c"), "{msg}");
+    let msg = fis_case("MF1='lo':'trimf',[-1 0]");
+    assert!(msg.contains("takes 3 parameters [a b c], found 2"), "{msg}");
+    let msg = fis_case("MF1='lo':'gaussmf',[0 0.5]");
+    assert!(msg.contains("sd=0") && msg.contains("sd > 0"), "{msg}");
+    let (text, line) = edit(FLL_OK, "term: lo Triangle -1 0 1", "  term: lo Triangle -1 0");
+    let msg = fll::parse(&text, Path::new("mf.fll")).unwrap_err().to_string();
+    check(&msg, "mf.fll", line, "term");
+    assert!(msg.contains("takes 3 parameters (a b c) and an optional height, found 2"), "{msg}");
+    let (text, _) = edit(FLL_OK, "term: lo Triangle -1 0 1", "  term: lo Trapezoid 0 2 1 3");
+    let msg = fll::parse(&text, Path::new("mf.fll")).unwrap_err().to_string();
+    assert!(msg.contains("a ≤ b ≤ c ≤ d"), "{msg}");
+}
+
+#[test]
 fn fis_num_mfs_must_match_the_mf_lines() {
     // [Output1] declares 3 but has 2: the error names the section, the count
     // expected and the count found.

@@ -409,7 +409,13 @@ fn parse_mf(v: &str, params: &mut Vec<f64>) -> Result<Term, String> {
         ("gaussmf", &[sd, mean]) => Mf::Gaussian { mean, sd },
         ("gbellmf", &[width, slope, center]) => Mf::Bell { center, width, slope },
         ("trimf" | "trapmf" | "gaussmf" | "gbellmf", p) => {
-            return Err(format!("MF `{name}`: {kind} with {} parameters", p.len()));
+            let want = match kind {
+                "trimf" => "3 parameters [a b c]",
+                "trapmf" => "4 parameters [a b c d]",
+                "gaussmf" => "2 parameters [sd mean]",
+                _ => "3 parameters [width slope center]",
+            };
+            return Err(format!("MF `{name}`: {kind} takes {want}, found {}", p.len()));
         }
         _ => return Err(format!("MF `{name}`: membership type `{kind}` is not supported")),
     };

@@ -252,7 +252,13 @@ fn parse_term(v: &str) -> Result<Term, String> {
         ("Gaussian", 2 | 3) => (2, Mf::Gaussian { mean: p[0], sd: p[1] }),
         ("Bell", 3 | 4) => (3, Mf::Bell { center: p[0], width: p[1], slope: p[2] }),
         ("Triangle" | "Trapezoid" | "Gaussian" | "Bell", k) => {
-            return Err(format!("term `{name}`: {class} with {k} parameters"));
+            let want = match class {
+                "Triangle" => "3 parameters (a b c)",
+                "Trapezoid" => "4 parameters (a b c d)",
+                "Gaussian" => "2 parameters (mean sd)",
+                _ => "3 parameters (center width slope)",
+            };
+            return Err(format!("term `{name}`: {class} takes {want} and an optional height, found {k}"));
         }
         _ => return Err(format!("term `{name}`: term class `{class}` is not supported")),
     };

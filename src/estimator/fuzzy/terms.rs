@@ -54,17 +54,33 @@ impl Term {
         self.mf.as_trapezoid()
     }
 
-    /// Checks the parameters; the message names what is wrong.
+    /// Checks the parameters; the message says what was found and expected.
     pub fn validate(&self) -> Result<(), String> {
         let finite = |v: &[f64]| v.iter().all(|p| p.is_finite());
-        let ok = match self.mf {
-            Mf::Triangle { a, b, c } => finite(&[a, b, c]) && a <= b && b <= c && a < c,
-            Mf::Trapezoid { a, b, c, d } => finite(&[a, b, c, d]) && a <= b && b <= c && c <= d && a < d,
-            Mf::Gaussian { mean, sd } => finite(&[mean, sd]) && sd > 0.0,
-            Mf::Bell { center, width, slope } => finite(&[center, width, slope]) && width != 0.0,
+        let bad = match self.mf {
+            Mf::Triangle { a, b, c } if !(finite(&[a, b, c]) && a <= b && b <= c && a < c) => Some(format!(
+                "triangle a={a} b={b} c={c}: expected three finite numbers with a ≤ b ≤ c and a < c"
+            )),
+            Mf::Trapezoid { a, b, c, d }
+                if !(finite(&[a, b, c, d]) && a <= b && b <= c && c <= d && a < d) =>
+            {
+                Some(format!(
+                    "trapezoid a={a} b={b} c={c} d={d}: expected four finite numbers with a ≤ b ≤ c ≤ d \
+                     and a < d"
+                ))
+            }
+            Mf::Gaussian { mean, sd } if !(finite(&[mean, sd]) && sd > 0.0) => {
+                Some(format!("gaussian mean={mean} sd={sd}: expected finite numbers with sd > 0"))
+            }
+            Mf::Bell { center, width, slope } if !(finite(&[center, width, slope]) && width != 0.0) => {
+                Some(format!(
+                    "bell center={center} width={width} slope={slope}: expected finite numbers with width ≠ 0"
+                ))
+            }
+            _ => None,
         };
-        if !ok {
-            return Err(format!("term `{}`: invalid parameters {:?}", self.name, self.mf));
+        if let Some(bad) = bad {
+            return Err(format!("term `{}`: {bad}", self.name));
         }
         if !(self.height.is_finite() && self.height > 0.0 && self.height <= 1.0) {
             return Err(format!("term `{}`: height {} must be in (0, 1]", self.name, self.height));
