@@ -2,7 +2,8 @@
 //!
 //! * `eval ENGINE --inputs IN.csv`: CSV in (header = input variable names, any
 //!   order; every input must be present, unknown columns are an error so a
-//!   typo never silently drops a column), CSV of outputs to stdout (header =
+//!   typo never silently drops a column; every value a finite number; a UTF-8
+//!   byte-order mark is skipped), CSV of outputs to stdout (header =
 //!   output names, shortest round-trip numbers, `nan` when undefined).
 //!   Default defuzzifier: the file's own (`.fll` `Centroid N` → midpoint:N;
 //!   `.fis` → exact, or matlab when an output has curved terms).
@@ -119,6 +120,8 @@ fn read_text(path: &Path) -> Result<String> {
 
 /// Rows of engine inputs in definition order, from a CSV whose header names them.
 pub fn parse_inputs(text: &str, file: &Path, engine: &Engine) -> Result<Vec<Vec<f64>>> {
+    // Spreadsheets write a BOM: it is not part of the first column's name.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines =
         text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let Some((hln, header)) = lines.next() else {
@@ -157,9 +160,16 @@ pub fn parse_inputs(text: &str, file: &Path, engine: &Engine) -> Result<Vec<Vec<
         }
         let mut row = vec![0.0; inputs.len()];
         for (c, cell) in cells.iter().enumerate() {
-            row[map[c]] = cell.parse::<f64>().map_err(|_| {
-                InputError::new(file, format!("`{cell}` is not a number")).at_line(ln + 1).field(names[c])
-            })?;
+            // NaN fires no rule and ±inf (`1e400` too) lies outside every range.
+            row[map[c]] = match cell.parse::<f64>() {
+                Ok(v) if v.is_finite() => v,
+                _ => {
+                    return Err(InputError::new(file, format!("`{cell}`: expected a finite number"))
+                        .at_line(ln + 1)
+                        .field(names[c])
+                        .into());
+                }
+            };
         }
         rows.push(row);
     }

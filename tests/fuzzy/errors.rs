@@ -266,9 +266,20 @@ fn cli_exits_2_on_bad_engine_or_inputs() {
         let (code, err, _) = run(&good, "x\n0.5\n", &extra);
         assert_eq!(code, Some(2), "{extra:?}: {err}");
     }
+    // Non-finite values name the file, line and column, and print no output.
+    for cell in ["NaN", "nan", "inf", "-inf", "1e400"] {
+        let (code, err, out) = run(&good, &format!("x\n0.5\n{cell}\n"), &[]);
+        assert_eq!(code, Some(2), "{cell}: {err}");
+        let at = format!("in.csv:3: field `x`: `{cell}`: expected a finite number");
+        assert!(err.contains(&at), "{cell}: {err}");
+        assert!(out.is_empty(), "{cell}: partial output {out}");
+    }
     let (code, err, out) = run(&good, "x\n0.25\n1\n", &[]);
     assert_eq!(code, Some(0), "{err}");
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines[0], "y");
     assert_eq!(lines.len(), 3);
+    // A spreadsheet's byte-order mark before the header changes nothing.
+    let (code, err, bom) = run(&good, "\u{feff}x\n0.25\n1\n", &[]);
+    assert_eq!((code, bom), (Some(0), out), "{err}");
 }
