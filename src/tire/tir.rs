@@ -7,6 +7,11 @@
 //! [`TireParams::raw`] with its section and line number; the keys the equations
 //! use are parsed once into typed `f64` fields ([`TireParams`] and
 //! [`MfCoeffs`]) so evaluation never touches a map.
+//!
+//! Refused, naming file, line and key: a key set twice, an unclosed quote,
+//! non-SI units, missing required keys and impossible values (a rim as large
+//! as the tire, negative friction/stiffness scalings, MF 6.x pressures ≤ 0).
+//! A section this reader does not know is only a warning (tools add theirs).
 
 use crate::error::InputError;
 use std::collections::HashMap;
