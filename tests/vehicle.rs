@@ -188,6 +188,10 @@ fn two_runs_with_the_same_inputs_are_bit_identical() {
     assert_eq!(hash(&history_of(1.0)), hash(&history_of(1.0)));
 }
 
+fn itire(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_itire")).args(args).output().expect("itire runs")
+}
+
 /// Writes a variant of the built-in vehicle file next to copies of its tires.
 fn bad_vehicle(name: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
     let src = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles"));
@@ -220,10 +224,7 @@ fn bad_vehicle_files_name_file_line_and_field() {
         if name != "missing" {
             assert!(err.line.is_some(), "{name}: no line in {msg}");
         }
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
-            .args(["run", "lc", "--vehicle", path.to_str().unwrap()])
-            .output()
-            .unwrap();
+        let out = itire(&["run", "lc", "--vehicle", path.to_str().unwrap()]);
         assert_eq!(out.status.code(), Some(2), "{name}");
         assert!(String::from_utf8_lossy(&out.stderr).contains(field), "{name}");
     }
@@ -249,10 +250,7 @@ fn a_missing_tire_file_names_the_vehicle_file_and_field() {
             (path.as_path(), Some(line), Some(field))
         );
         assert!(err.message.contains(missing.to_str().unwrap()), "{err}");
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
-            .args(["run", "lc", "--vehicle", path.to_str().unwrap()])
-            .output()
-            .unwrap();
+        let out = itire(&["run", "lc", "--vehicle", path.to_str().unwrap()]);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{stderr}");
         let at = format!("{}:{line}: field `{field}`", path.display());
@@ -270,10 +268,7 @@ fn a_blow_up_stops_the_run_with_exit_code_3() {
             .replace("ride_rate_front_npm = 54600.0", "ride_rate_front_npm = 1500.0")
             .replace("ride_rate_rear_npm = 97000.0", "ride_rate_rear_npm = 1500.0")
     });
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
-        .args(["run", "swd", "--vehicle", path.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = itire(&["run", "swd", "--vehicle", path.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(err.contains("simulation stopped at t ="), "{err}");
@@ -285,12 +280,8 @@ fn a_blow_up_stops_the_run_with_exit_code_3() {
 #[test]
 fn a_missing_estimator_is_reported_and_half_of_one_is_refused() {
     let path = bad_vehicle("no-estimator", |t| t.to_string());
-    let run = |p: &Path| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_itire"))
-            .args(["run", "lc", "--speed-kmh", "30", "--json", "--vehicle", p.to_str().unwrap()])
-            .output()
-            .unwrap()
-    };
+    let run =
+        |p: &Path| itire(&["run", "lc", "--speed-kmh", "30", "--json", "--vehicle", p.to_str().unwrap()]);
     let out = run(&path);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");

@@ -84,6 +84,18 @@ fn options_change_the_result() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Writes `text` to `dir/name`; the path as a string.
+fn write_in(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+/// The 1-based line of `key = ...` in `text`.
+fn line_of(text: &str, key: &str) -> usize {
+    text.lines().position(|l| l.split('=').next().is_some_and(|k| k.trim() == key)).unwrap() + 1
+}
+
 fn assert_input_error(out: &Output, must_contain: &[&str]) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "exit code; stderr: {stderr}");
@@ -97,14 +109,7 @@ fn assert_input_error(out: &Output, must_contain: &[&str]) {
 fn bad_files_exit_2_naming_file_line_and_key() {
     let dir = temp_dir("cli-bad");
     let good = fsae_original_text();
-    let write = |name: &str, text: &str| {
-        let p = dir.join(name);
-        std::fs::write(&p, text).unwrap();
-        p.to_str().unwrap().to_string()
-    };
-    let line_of = |text: &str, key: &str| {
-        text.lines().position(|l| l.split('=').next().is_some_and(|k| k.trim() == key)).unwrap() + 1
-    };
+    let write = |name: &str, text: &str| write_in(&dir, name, text);
 
     let text = remove_key(&good, "PDY1");
     let p = write("missing.tir", &text);
@@ -164,14 +169,7 @@ fn runs_on_every_reference_and_vehicle_file() {
 fn repeats_quotes_impossible_values_exit_2_and_unknown_sections_warn() {
     let dir = temp_dir("cli-checks");
     let good = fsae_original_text();
-    let write = |name: &str, text: &str| {
-        let p = dir.join(name);
-        std::fs::write(&p, text).unwrap();
-        p.to_str().unwrap().to_string()
-    };
-    let line_of = |text: &str, key: &str| {
-        text.lines().position(|l| l.split('=').next().is_some_and(|k| k.trim() == key)).unwrap() + 1
-    };
+    let write = |name: &str, text: &str| write_in(&dir, name, text);
 
     let text = set_key(&good, "PDY1", "3\nPDY1 = 9.9");
     let (first, p) = (line_of(&text, "PDY1"), write("repeat.tir", &text));
