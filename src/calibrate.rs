@@ -53,7 +53,10 @@ pub struct RigArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
-    /// Use this rig CSV instead of running the rig.
+    /// Learn from recorded rig data instead of running the rig: a folder with
+    /// `front/rig.csv` and `rear/rig.csv` (what `itire rig --axle front --out
+    /// DIR/front` and `--axle rear --out DIR/rear` write) or `front.csv` and
+    /// `rear.csv`; or one CSV for both axles' tires.
     #[arg(long)]
     pub rig: Option<PathBuf>,
     /// Sensor preset of the DAQ to calibrate for (default: the vehicle's);
@@ -72,6 +75,28 @@ pub struct CalibrateArgs {
     pub cascade: Option<Architecture>,
 }
 
+/// The rig CSV of the `axle` tire under `--rig path` (see [`CalibrateArgs::rig`]).
+fn rig_csv_of(path: &Path, axle: &str) -> Result<PathBuf, InputError> {
+    if !path.is_dir() {
+        if axle == AXLE_DIRS[0] && path.is_file() {
+            eprintln!("warning: {} is the rig data of both axles' tires", path.display());
+        }
+        return Ok(path.to_path_buf());
+    }
+    let candidates = [path.join(axle).join("rig.csv"), path.join(format!("{axle}.csv"))];
+    candidates.iter().find(|p| p.is_file()).cloned().ok_or_else(|| {
+        InputError::new(
+            path,
+            format!(
+                "no rig data for the {axle} tire: expected {} (`itire rig --axle {axle} --out {}`) or {}",
+                candidates[0].display(),
+                path.join(axle).display(),
+                candidates[1].display()
+            ),
+        )
+    })
+}
+
 fn sensor_of(vehicle_path: &Path, model: &VehicleModel) -> Result<SensorConfig> {
     Ok(crate::scenario::sensor_config(vehicle_path, &model.config.sensor, None)?)
 }
@@ -87,10 +112,12 @@ fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     pb
 }
 
-pub fn doe_by_name(name: &str, model: &VehicleModel) -> Result<Doe> {
+/// The rig DOE `name`; `vehicle` is the car's envelope at `pressure_bar`
+/// (the pressure of the axle whose tire goes on the rig).
+pub fn doe_by_name(name: &str, pressure_bar: f64) -> Result<Doe> {
     match name {
         "seed" => Ok(Doe::seed()),
-        "vehicle" => Ok(Doe::vehicle(model.config.tires.pressure_front_bar)),
+        "vehicle" => Ok(Doe::vehicle(pressure_bar)),
         other => Err(Error::usage(format!("--preset `{other}`: expected `seed` or `vehicle`"))),
     }
 }
@@ -99,15 +126,16 @@ pub fn run_rig(a: &RigArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let model = VehicleModel::load(&vehicle)?;
     let sensor = sensor_of(&vehicle, &model)?;
-    let doe = doe_by_name(&a.preset, &model)?;
     if a.unit != "rig" && Wheel::from_name(&a.unit).is_none() {
         return Err(Error::usage(format!("--unit `{}`: expected rig, L1, R1, L2 or R2", a.unit)));
     }
-    let tire = match a.axle.as_str() {
-        "front" => &model.front_tire,
-        "rear" => &model.rear_tire,
+    let wheel = match a.axle.as_str() {
+        "front" => Wheel::L1,
+        "rear" => Wheel::L2,
         other => return Err(Error::usage(format!("--axle `{other}`: expected `front` or `rear`"))),
     };
+    let tire = model.tire_params(wheel);
+    let doe = doe_by_name(&a.preset, model.pressure(wheel) / 1e5)?;
     let settings = RigSettings { seed: a.seed, unit: a.unit.clone(), ..Default::default() };
     // Refuse an unusable output folder before the rig runs, not after.
     crate::error::create_dir_all(&a.out)?;
@@ -1043,14 +1071,20 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             None => PathBuf::from("out/estimator"),
         },
     };
+    // Every axle's rig data is found before anything is learned.
+    let rig_csvs: Option<Vec<PathBuf>> = a
+        .rig
+        .as_ref()
+        .map(|path| AXLE_DIRS.iter().map(|axle| rig_csv_of(path, axle)).collect::<Result<_, _>>())
+        .transpose()?;
     // One calibration per axle's tire: the car runs different front and rear tires.
     for (axle, dir) in AXLE_DIRS.iter().enumerate() {
         let wheels = if axle == 0 { [Wheel::L1, Wheel::R1] } else { [Wheel::L2, Wheel::R2] };
         let tire = model.tire_params(wheels[0]);
         let pressure_bar = model.pressure(wheels[0]) / 1e5;
         let doe = Doe::vehicle(pressure_bar);
-        let rows = match &a.rig {
-            Some(path) => rig::from_csv(&path.join(format!("{dir}.csv"))).or_else(|_| rig::from_csv(path))?,
+        let rows = match &rig_csvs {
+            Some(csvs) => rig::from_csv(&csvs[axle])?,
             None => {
                 let settings = RigSettings { seed: a.seed, ..Default::default() };
                 let pb = progress(doe.conditions().len() as u64, &format!("rig, {dir} tire"));
@@ -1059,8 +1093,10 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
                 rows
             }
         };
-        let doe_json = match &a.rig {
-            Some(p) => serde_json::json!({ "rig_csv": p.display().to_string(), "conditions": rows.len() }),
+        let doe_json = match &rig_csvs {
+            Some(csvs) => {
+                serde_json::json!({ "rig_csv": csvs[axle].display().to_string(), "conditions": rows.len() })
+            }
             None => serde_json::to_value(&doe).unwrap_or_default(),
         };
         let architecture = a
@@ -1070,7 +1106,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         let settings = CascadeSettings::new(architecture);
         let mut learned = learn_cascade(&rows, &settings, a.seed, doe_json, &sensor.preset)?;
         // Conditions between the learning levels, with their own noise.
-        let off_grid = match &a.rig {
+        let off_grid = match &rig_csvs {
             Some(_) => None,
             None => {
                 let mid = doe.midpoints();

@@ -314,7 +314,9 @@ pub fn to_csv(rows: &[RigRow]) -> String {
         let c = &r.condition;
         let _ = write!(
             s,
-            "{},{},{},{},{},{},{:.9e},{:.9e},{:.9e},{}",
+            // Shortest round-trip form: `calibrate --rig` learns the same
+            // blocks from the file as from the rig itself.
+            "{},{},{},{},{},{},{},{},{},{}",
             c.pressure_bar,
             c.fz,
             c.speed_kmh,
@@ -327,7 +329,7 @@ pub fn to_csv(rows: &[RigRow]) -> String {
             r.passages
         );
         for v in r.features.iter().chain(r.feature_std.iter()) {
-            let _ = write!(s, ",{v:.9e}");
+            let _ = write!(s, ",{v}");
         }
         s.push('\n');
     }

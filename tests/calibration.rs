@@ -327,3 +327,47 @@ fn a_rig_with_too_few_usable_conditions_is_refused() {
     assert_eq!(e.exit_code(), 2);
     assert!(e.to_string().contains("only 40 of 100 rig conditions"), "{e}");
 }
+
+/// The rig CSV keeps every number exactly, so `calibrate --rig` learns from
+/// recorded data what it learns from the rig itself.
+#[test]
+fn rig_csv_round_trips_bit_for_bit() {
+    let rows = front_rig_rows();
+    let path = std::env::temp_dir().join(format!("itire-rigcsv-{}.csv", std::process::id()));
+    rig::write_csv(&path, &rows).unwrap();
+    let back = rig::from_csv(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(back.len(), rows.len());
+    let bits = |r: &rig::RigRow| {
+        let c = &r.condition;
+        [c.pressure_bar, c.fz, c.speed_kmh, c.alpha_deg, c.kappa, c.gamma_deg, r.fx, r.fy, r.mz]
+            .into_iter()
+            .chain(r.features)
+            .chain(r.feature_std)
+            .map(f64::to_bits)
+            .chain([r.passages as u64])
+            .collect::<Vec<_>>()
+    };
+    for (a, b) in rows.iter().zip(&back) {
+        assert_eq!(bits(a), bits(b), "{:?}", a.condition);
+    }
+}
+
+/// `calibrate --rig DIR` names the file it expected for an axle it has no
+/// data for, before learning anything.
+#[test]
+fn calibrate_from_a_rig_folder_without_an_axle_names_what_it_expected() {
+    let dir = std::env::temp_dir().join(format!("itire-rigdir-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("front")).unwrap();
+    rig::write_csv(&dir.join("front/rig.csv"), &front_rig_rows()[..50]).unwrap();
+    let out_dir = dir.join("estimator");
+    let out = Command::new(env!("CARGO_BIN_EXE_itire"))
+        .args(["calibrate", "--rig", dir.to_str().unwrap(), "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no rig data for the rear tire") && err.contains("rear/rig.csv"), "{err}");
+    assert!(!out_dir.join("rear").exists(), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
