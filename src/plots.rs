@@ -68,52 +68,65 @@ pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> 
             let cells = root.split_evenly((4, 4));
             for (w, wheel) in Wheel::ALL.iter().enumerate() {
                 for (q, (qname, unit, scale)) in QUANTITIES.iter().enumerate() {
-                    // Concatenate the runs on one time axis.
-                    let mut truth = Vec::new();
-                    let mut est = Vec::new();
-                    let mut base = Vec::new();
+                    // The runs on one time axis, each its own line (no
+                    // stroke joins the end of one maneuver to the next).
+                    let mut segments = Vec::new();
                     let mut offset = 0.0f64;
-                    for (_, _, tr) in &runs {
-                        for (i, &t) in tr.t.iter().enumerate() {
-                            let x = offset + t;
-                            truth.push((x, tr.truth[w][i][q] * scale));
-                            if q == 3 && tr.baseline_fy[w][i].is_finite() {
-                                base.push((x, tr.baseline_fy[w][i]));
-                            }
-                        }
-                        est.extend(
-                            tr.dated[w]
-                                .iter()
-                                .filter(|(_, e)| e[q].is_finite())
-                                .map(|(t, e)| (offset + t, e[q] * scale)),
-                        );
+                    for (maneuver, _, tr) in &runs {
+                        let truth: Vec<(f64, f64)> =
+                            tr.t.iter().enumerate().map(|(i, &t)| (offset + t, tr.truth[w][i][q] * scale)).collect();
+                        let base: Vec<(f64, f64)> = if q == 3 {
+                            tr.t.iter()
+                                .zip(&tr.baseline_fy[w])
+                                .filter(|(_, b)| b.is_finite())
+                                .map(|(&t, &b)| (offset + t, b))
+                                .collect()
+                        } else {
+                            Vec::new()
+                        };
+                        let est: Vec<(f64, f64)> = tr.dated[w]
+                            .iter()
+                            .filter(|(_, e)| e[q].is_finite())
+                            .map(|(t, e)| (offset + t, e[q] * scale))
+                            .collect();
+                        segments.push((maneuver.as_str(), offset, truth, base, est));
                         offset += tr.t.last().copied().unwrap_or(0.0);
                     }
-                    let (lo, hi) = truth
+                    let (lo, hi) = segments
                         .iter()
-                        .chain(est.iter())
+                        .flat_map(|s| s.2.iter().chain(&s.4))
                         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p.1), h.max(p.1)));
                     let pad = ((hi - lo) * 0.08).max(1e-3);
+                    let (y0, y1) = (lo - pad, hi + 2.0 * pad);
                     let area = &cells[w * 4 + q];
                     let mut chart = ChartBuilder::on(area)
                         .caption(format!("{wheel} {qname} [{unit}]"), ("sans-serif", 18))
                         .margin(6)
-                        .x_label_area_size(24)
+                        .x_label_area_size(if w == 3 { 36 } else { 24 })
                         .y_label_area_size(52)
-                        .build_cartesian_2d(0.0..offset.max(1e-3), (lo - pad)..(hi + pad))
+                        .build_cartesian_2d(0.0..offset.max(1e-3), y0..y1)
                         .map_err(plot_err)?;
-                    chart
-                        .configure_mesh()
-                        .x_labels(6)
-                        .y_labels(5)
-                        .label_style(("sans-serif", 12))
-                        .draw()
-                        .map_err(plot_err)?;
-                    chart.draw_series(LineSeries::new(truth, BLACK.stroke_width(2))).map_err(plot_err)?;
-                    if !base.is_empty() {
-                        chart.draw_series(LineSeries::new(base, BLUE.stroke_width(1))).map_err(plot_err)?;
+                    let mut mesh = chart.configure_mesh();
+                    mesh.x_labels(6).y_labels(5).label_style(("sans-serif", 12));
+                    if w == 3 {
+                        mesh.x_desc("time [s], the maneuvers one after another");
                     }
-                    chart.draw_series(LineSeries::new(est, RED.stroke_width(1))).map_err(plot_err)?;
+                    mesh.draw().map_err(plot_err)?;
+                    let separator = RGBColor(150, 150, 150);
+                    for (maneuver, start, truth, base, est) in segments {
+                        if start > 0.0 {
+                            chart
+                                .draw_series(LineSeries::new([(start, y0), (start, y1)], separator.stroke_width(1)))
+                                .map_err(plot_err)?;
+                        }
+                        let label = Text::new(maneuver.to_uppercase(), (start, y1), ("sans-serif", 13).into_font());
+                        chart.draw_series(std::iter::once(label)).map_err(plot_err)?;
+                        chart.draw_series(LineSeries::new(truth, BLACK.stroke_width(2))).map_err(plot_err)?;
+                        if !base.is_empty() {
+                            chart.draw_series(LineSeries::new(base, BLUE.stroke_width(1))).map_err(plot_err)?;
+                        }
+                        chart.draw_series(LineSeries::new(est, RED.stroke_width(1))).map_err(plot_err)?;
+                    }
                 }
             }
             root.present().map_err(plot_err)?;
