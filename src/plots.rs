@@ -74,7 +74,10 @@ pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> 
                     let mut offset = 0.0f64;
                     for (maneuver, _, tr) in &runs {
                         let truth: Vec<(f64, f64)> =
-                            tr.t.iter().enumerate().map(|(i, &t)| (offset + t, tr.truth[w][i][q] * scale)).collect();
+                            tr.t.iter()
+                                .enumerate()
+                                .map(|(i, &t)| (offset + t, tr.truth[w][i][q] * scale))
+                                .collect();
                         let base: Vec<(f64, f64)> = if q == 3 {
                             tr.t.iter()
                                 .zip(&tr.baseline_fy[w])
@@ -116,14 +119,20 @@ pub fn sweep_figures(dir: &Path, traces: &[(String, f64, Trace)]) -> Result<()> 
                     for (maneuver, start, truth, base, est) in segments {
                         if start > 0.0 {
                             chart
-                                .draw_series(LineSeries::new([(start, y0), (start, y1)], separator.stroke_width(1)))
+                                .draw_series(LineSeries::new(
+                                    [(start, y0), (start, y1)],
+                                    separator.stroke_width(1),
+                                ))
                                 .map_err(plot_err)?;
                         }
-                        let label = Text::new(maneuver.to_uppercase(), (start, y1), ("sans-serif", 13).into_font());
+                        let label =
+                            Text::new(maneuver.to_uppercase(), (start, y1), ("sans-serif", 13).into_font());
                         chart.draw_series(std::iter::once(label)).map_err(plot_err)?;
                         chart.draw_series(LineSeries::new(truth, BLACK.stroke_width(2))).map_err(plot_err)?;
                         if !base.is_empty() {
-                            chart.draw_series(LineSeries::new(base, BLUE.stroke_width(1))).map_err(plot_err)?;
+                            chart
+                                .draw_series(LineSeries::new(base, BLUE.stroke_width(1)))
+                                .map_err(plot_err)?;
                         }
                         chart.draw_series(LineSeries::new(est, RED.stroke_width(1))).map_err(plot_err)?;
                     }
