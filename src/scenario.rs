@@ -31,8 +31,7 @@ pub fn maneuver_path(name: &str) -> PathBuf {
     }
 }
 
-/// The entry speeds a scenario may have [km/h].
-pub const SPEED_RANGE_KMH: std::ops::RangeInclusive<f64> = 5.0..=250.0;
+pub use crate::maneuver::spec::SPEED_RANGE_KMH;
 
 /// Refuses a speed outside [`SPEED_RANGE_KMH`], naming the option it came from.
 pub fn check_speed(speed_kmh: f64, option: &str) -> Result<(), InputError> {

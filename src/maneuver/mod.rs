@@ -157,10 +157,11 @@ impl ManeuverRun {
         vehicle: &VehicleInfo,
         swd_amplitude_sw: Option<f64>,
     ) -> Result<ManeuverRun, InputError> {
-        if !(speed_kmh.is_finite() && (1.0..=250.0).contains(&speed_kmh)) {
+        if !(speed_kmh.is_finite() && spec::SPEED_RANGE_KMH.contains(&speed_kmh)) {
+            let (lo, hi) = (spec::SPEED_RANGE_KMH.start(), spec::SPEED_RANGE_KMH.end());
             return Err(InputError::new(
                 &spec.path,
-                format!("speed {speed_kmh} km/h is out of range [1, 250]"),
+                format!("speed {speed_kmh} km/h is out of range [{lo}, {hi}]"),
             )
             .field("speed_kmh"));
         }

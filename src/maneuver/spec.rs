@@ -8,6 +8,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::InputError;
 
+/// The entry speeds a run may have [km/h]: the maneuver file's default and
+/// the command line's override are held to the same range.
+pub const SPEED_RANGE_KMH: std::ops::RangeInclusive<f64> = 5.0..=250.0;
+
 /// What a maneuver file describes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 pub enum Kind {
@@ -464,7 +468,7 @@ impl ManeuverSpec {
         if h.name.trim().is_empty() {
             return Err(self.err(t, "maneuver", "name", "must not be empty"));
         }
-        range("maneuver", "speed_kmh", h.speed_kmh, 1.0, 250.0)?;
+        range("maneuver", "speed_kmh", h.speed_kmh, *SPEED_RANGE_KMH.start(), *SPEED_RANGE_KMH.end())?;
 
         let d = &self.driver;
         range("driver", "preview_time_s", d.preview_time_s, 0.05, 3.0)?;

@@ -267,6 +267,12 @@ fn bad_files_name_file_line_and_field() {
     let t = base.replace("speed_kmh = 80.0", "speed_kmh = -3.0");
     let e = load_text("range2", &t);
     assert_eq!((e.line, e.field.as_deref()), (Some(line_of(&t, "speed_kmh")), Some("maneuver.speed_kmh")));
+    // Below the entry speeds a run may have: the file's field, not the
+    // command line's --speed-kmh, is to blame.
+    let t = base.replace("speed_kmh = 80.0", "speed_kmh = 2.0");
+    let e = load_text("range3", &t);
+    assert_eq!((e.line, e.field.as_deref()), (Some(line_of(&t, "speed_kmh")), Some("maneuver.speed_kmh")));
+    assert!(e.message.contains("[5, 250]"), "{e}");
 
     // Wrong type.
     let t = base.replace("exit_m = 30.0", "exit_m = \"thirty\"");
