@@ -102,16 +102,24 @@ fn bad_maneuver_files_exit_2_naming_the_field() {
     let dir = std::env::temp_dir().join(format!("itire-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("bad.toml");
-    let text = std::fs::read_to_string(maneuver_path("lc")).unwrap().replacen(
-        "[course]",
-        "[course]\nlead_in_mm = 3.0",
-        1,
-    );
-    std::fs::write(&path, text).unwrap();
-    let out = itire(&["run", path.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("bad.toml") && err.contains("lead_in_mm"), "{err}");
+    let p = path.to_str().unwrap();
+    // (maneuver, from, to, what follows the file's path in the error)
+    let cases = [
+        ("lc", "[course]", "[course]\nlead_in_mm = 3.0", ":20: field `lead_in_mm`"),
+        // Below the run speeds: the file's field is named, not --speed-kmh.
+        ("lc", "speed_kmh = 80.0", "speed_kmh = 2.0", ":16: field `maneuver.speed_kmh`"),
+        // Lanes narrower than the gap between the wheels used to pass.
+        ("dlc", "width_factor = 1.0", "width_factor = 0.2", ":32: field `course.width_factor`"),
+    ];
+    for (maneuver, from, to, expected) in cases {
+        let text = std::fs::read_to_string(maneuver_path(maneuver)).unwrap();
+        assert!(text.contains(from), "{from}");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+        let out = itire(&["run", p]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{to}: {err}");
+        assert!(err.contains(&format!("{p}{expected}")), "{to}: {err}");
+    }
 }
 
 /// Command lines that cannot produce their output are refused (exit 2,

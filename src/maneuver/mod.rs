@@ -97,6 +97,44 @@ impl VehicleInfo {
     pub fn half_span(&self) -> f64 {
         0.5 * self.track_front.max(self.track_rear) + 0.5 * self.tire_width
     }
+
+    /// The gap between the inner edges of the left and right tires.
+    pub fn wheel_gap(&self) -> f64 {
+        self.track_front.min(self.track_rear) - self.tire_width
+    }
+}
+
+/// Refuses a lane narrower than the gap between the car's wheels: no wheel
+/// fits in it, the car can only straddle it, and the cone check (it follows
+/// the contact patches) does not see cones passing between the wheels, so
+/// such a course would pass with no cone hit.
+fn check_lanes_fit(
+    spec: &ManeuverSpec,
+    c: &spec::CourseFile,
+    course: &Course,
+    vehicle: &VehicleInfo,
+) -> Result<(), InputError> {
+    let gap = vehicle.wheel_gap();
+    let Some((i, g)) = course.gates.iter().enumerate().find(|(_, g)| g.width() < gap) else {
+        return Ok(());
+    };
+    // The lane-change lanes have their own width factor when the file gives one.
+    let field = match (spec.kind(), i) {
+        (Kind::LaneChange, 0) if c.entry_width_k.is_some() => "entry_width_k",
+        (Kind::LaneChange, 1) if c.exit_width_k.is_some() => "exit_width_k",
+        _ => "width_factor",
+    };
+    Err(spec.field_err(
+        "course",
+        field,
+        format!(
+            "makes lane `{}` {:.3} m wide, narrower than the {gap:.3} m between the car's wheels \
+             (no wheel fits in it and the cone check would miss cones passing between them): \
+             expected a lane at least {gap:.3} m wide",
+            g.name,
+            g.width()
+        ),
+    ))
 }
 
 #[derive(Debug, Clone)]
@@ -236,6 +274,7 @@ impl ManeuverRun {
                 // Axles checked 0.6 L either side of the CG (covers any split up to 60/40).
                 let reach = 0.6 * vehicle.wheelbase;
                 let course = Course::build(kind, c, vehicle.width, vehicle.half_span(), reach, speed);
+                check_lanes_fit(spec, c, &course, vehicle)?;
                 let check = ConeCheck::new(&course, vehicle.tire_width);
                 let time_limit = 2.0 * course.x_end / speed + 10.0;
                 Inner::Course(Box::new(CourseRun {

@@ -391,6 +391,8 @@ fn d_tail() -> f64 {
 #[derive(Debug, Clone)]
 pub struct ManeuverSpec {
     pub path: PathBuf,
+    /// The file's text, for the line of a field a later check refuses.
+    text: String,
     pub header: HeaderFile,
     pub course: Option<CourseFile>,
     pub swd: Option<SwdFile>,
@@ -420,6 +422,7 @@ impl ManeuverSpec {
         })?;
         let spec = ManeuverSpec {
             path: path.to_path_buf(),
+            text: text.to_string(),
             header: file.maneuver,
             course: file.course,
             swd: file.swd,
@@ -438,6 +441,12 @@ impl ManeuverSpec {
     }
     pub fn default_speed_kmh(&self) -> f64 {
         self.header.speed_kmh
+    }
+
+    /// An error naming this file, `table.field` and its line, for checks that
+    /// need more than the file (the vehicle).
+    pub(crate) fn field_err(&self, table: &str, field: &str, msg: impl Into<String>) -> InputError {
+        self.err(Some(&self.text), table, field, msg)
     }
 
     /// An error naming this file, the field and (when found) its line.

@@ -224,6 +224,32 @@ fn bad_vehicle_and_speed() {
     assert_eq!(e.field.as_deref(), Some("speed_kmh"));
 }
 
+/// A lane no wheel fits in (narrower than the gap between the car's wheels)
+/// is refused naming the width field and its line: the car could only
+/// straddle it, cones between the wheels go unseen, and it "passed".
+#[test]
+fn lanes_narrower_than_the_wheel_gap_are_refused() {
+    let gap = f3().track_front.min(f3().track_rear) - f3().tire_width;
+    let cases = [
+        ("dlc.toml", "width_factor = 1.0", "width_factor = 0.2", "course.width_factor"),
+        ("dlc.toml", "width_factor = 1.0", "width_factor = 0.5", "course.width_factor"),
+        ("iso3888-2.toml", "width_factor = 1.0", "width_factor = 0.4", "course.width_factor"),
+        ("lc.toml", "entry_width_k = 1.1", "entry_width_k = 0.5", "course.entry_width_k"),
+    ];
+    for (name, from, to, field) in cases {
+        let spec = with(name, from, to);
+        let e = ManeuverRun::new(&spec, 80.0, &f3(), None).unwrap_err();
+        let key = to.split(' ').next().unwrap();
+        let t = text(name);
+        assert_eq!((e.line, e.field.as_deref()), (Some(line_of(&t, key)), Some(field)), "{to}: {e}");
+        assert!(e.message.contains(&format!("{gap:.3} m between the car's wheels")), "{to}: {e}");
+    }
+    // Narrow, but a wheel fits: a valid course that the car fails on cones.
+    for to in ["width_factor = 0.6", "width_factor = 0.7"] {
+        ManeuverRun::new(&with("dlc.toml", "width_factor = 1.0", to), 80.0, &f3(), None).unwrap();
+    }
+}
+
 /// Writes `text` into a temporary maneuver file and loads it.
 fn load_text(tag: &str, text: &str) -> itire::InputError {
     let dir = std::env::temp_dir().join(format!("itire-maneuver-test-{}", std::process::id()));
