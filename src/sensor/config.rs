@@ -365,6 +365,9 @@ fn check_nonneg(v: f64, field: &str) -> Result<(), InputError> {
     if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(err(field, format!("must be ≥ 0, got {v}"))) }
 }
 
+/// Highest sample or synthesis rate [Hz].
+const MAX_RATE_HZ: f64 = 1.0e6;
+
 /// The named sensor presets.
 pub const PRESETS: [&str; 2] = ["modern", "seed-daq"];
 
@@ -399,6 +402,9 @@ impl SensorConfig {
         };
         let sample_rate = self.daq.sample_rate_hz.unwrap_or(fs);
         check_pos(sample_rate, "daq.sample_rate_hz")?;
+        if sample_rate > MAX_RATE_HZ {
+            return Err(err("daq.sample_rate_hz", format!("must be ≤ 1 MHz, got {sample_rate:e} Hz")));
+        }
         let synth_rate = self.daq.synth_rate_hz.or(fsyn).unwrap_or(sample_rate);
         check_pos(synth_rate, "daq.synth_rate_hz")?;
         let ratio = synth_rate / sample_rate;
@@ -409,7 +415,7 @@ impl SensorConfig {
                 format!("must be an integer multiple (1..1000) of the sample rate {sample_rate} Hz"),
             ));
         }
-        if synth_rate > 1.0e6 {
+        if synth_rate > MAX_RATE_HZ {
             return Err(err("daq.synth_rate_hz", "must be ≤ 1 MHz"));
         }
         let antialias_hz = self.daq.antialias_hz.unwrap_or(0.4 * sample_rate);
@@ -476,6 +482,21 @@ impl SensorConfig {
         check_pos(d.reinforcement, "daq.reinforcement")?;
         check_nonneg(d.noise_ue, "daq.noise_ue")?;
         check_nonneg(d.drift_ue_per_sqrt_s, "daq.drift_ue_per_sqrt_s")?;
+        check_pos(d.adc_range_ue, "daq.adc_range_ue")?;
+        // Noise (per sample) or drift (in one second) of the ADC's full scale
+        // puts the signal on the rails: every passage is lost, and the run
+        // reported NaN errors from 0 estimates.
+        for (v, f) in [(d.noise_ue, "daq.noise_ue"), (d.drift_ue_per_sqrt_s, "daq.drift_ue_per_sqrt_s")] {
+            if v >= d.adc_range_ue {
+                return Err(err(
+                    f,
+                    format!(
+                        "{v} µε: expected less than the ADC full scale daq.adc_range_ue = {}",
+                        d.adc_range_ue
+                    ),
+                ));
+            }
+        }
         if !d.thermal_ue_per_k.is_finite() {
             return Err(err("daq.thermal_ue_per_k", "must be finite"));
         }
@@ -490,7 +511,6 @@ impl SensorConfig {
         if !(4..=32).contains(&d.adc_bits) {
             return Err(err("daq.adc_bits", "must be 4..32"));
         }
-        check_pos(d.adc_range_ue, "daq.adc_range_ue")?;
 
         let v = &self.variation;
         for (x, f) in [

@@ -89,6 +89,21 @@ fn config_errors_name_the_field() {
         .unwrap_err();
     assert_eq!(e.field.as_deref(), Some("sensor.layout.gauges[0].role"));
     assert!(SensorConfig::preset("nope").is_err());
+    // An absurd sample rate names itself, not the synthesis rate it defaults.
+    let e = SensorConfig::from_toml_str("[daq]\nsample_rate_hz = 1e300\n").unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("sensor.daq.sample_rate_hz"), "{e}");
+    // Noise or drift of the ADC full scale saturates every sample (the run
+    // used to report NaN errors from 0 estimates, exit 0).
+    for (toml, field) in [
+        ("[daq]\nnoise_ue = 1e300\n", "sensor.daq.noise_ue"),
+        ("[daq]\nadc_range_ue = 100.0\nnoise_ue = 100.0\n", "sensor.daq.noise_ue"),
+        ("[daq]\ndrift_ue_per_sqrt_s = 2e4\n", "sensor.daq.drift_ue_per_sqrt_s"),
+    ] {
+        let e = SensorConfig::from_toml_str(toml).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some(field), "{toml}: {e}");
+        assert!(e.message.contains("ADC full scale"), "{e}");
+    }
+    SensorConfig::from_toml_str("[daq]\nnoise_ue = 30.0\ndrift_ue_per_sqrt_s = 50.0\n").unwrap();
     let ok = SensorConfig::from_toml_str("preset = \"seed-daq\"\n[faults]\nspike_rate = 1.0\n").unwrap();
     assert_eq!(ok.rates().unwrap().decimation, 20);
     let r =
