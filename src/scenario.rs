@@ -71,17 +71,11 @@ pub fn sensor_config(
     let locate = |mut e: InputError| {
         e.file = vehicle_path.to_path_buf();
         let file_text = std::fs::read_to_string(vehicle_path).unwrap_or_default();
-        let key = e
-            .field
-            .as_deref()
-            .and_then(|f| f.rsplit('.').next())
-            .map(|k| k.split(' ').next().unwrap_or(k).to_string());
-        if let Some(line) = key.and_then(|k| crate::vehicle::config::line_of_key(&file_text, &k)) {
-            e.line = Some(line);
-        }
+        e.line = e.field.as_deref().and_then(|f| crate::vehicle::config::line_of_field(&file_text, f));
         e
     };
-    let mut config = SensorConfig::from_toml_str(&text).map_err(locate)?;
+    let mut config = SensorConfig::from_toml_str(&text)
+        .map_err(|e| parse_error(vehicle_path).unwrap_or_else(|| locate(e)))?;
     if let Some(p) = preset {
         config.preset = p.to_string();
         config.validate().map_err(|mut e| {
@@ -91,6 +85,22 @@ pub fn sensor_config(
         })?;
     }
     Ok(config)
+}
+
+/// A type error or unknown key in a vehicle file's `[sensor]` table, located in
+/// the file itself (the table's own parse reports byte offsets into its
+/// re-serialized text, which name no line and no key); `None` when the table
+/// parses.
+fn parse_error(vehicle_path: &Path) -> Option<InputError> {
+    #[derive(serde::Deserialize)]
+    struct SensorOnly {
+        #[serde(default)]
+        #[allow(dead_code)]
+        sensor: SensorConfig,
+    }
+    let text = std::fs::read_to_string(vehicle_path).ok()?;
+    let e = toml::from_str::<SensorOnly>(&text).err()?;
+    Some(InputError::from_toml(vehicle_path, &text, &e))
 }
 
 /// The estimator folder for a sensor preset: the vehicle's own folder for the

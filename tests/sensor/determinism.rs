@@ -121,3 +121,36 @@ fn throughput() {
     );
     assert!(sps > 2e6);
 }
+
+/// Errors in a vehicle file's `[sensor]` table name the line the user wrote:
+/// wrong types and unknown keys (they gave byte offsets into a re-serialized
+/// table and no line), a gauge's field in the second `[[…gauges]]` (it named
+/// the first `angle_deg =` of the file) and dotted keys (no line).
+#[test]
+fn vehicle_file_sensor_errors_name_the_line() {
+    let dir = std::env::temp_dir().join(format!("itire-sensor-lines-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("f3.toml");
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3.toml")).unwrap();
+    let gauges = "[sensor.variation]\nangle_deg = 0.5\n\
+                  [[sensor.layout.gauges]]\nangle_deg = 0.0\nrole = \"y1\"\n\
+                  [[sensor.layout.gauges]]\nangle_deg = 400.0\n";
+    let cases = [
+        ("[sensor.daq]\nsample_rate_hz = \"fast\"\n", "sample_rate_hz", "sample_rate_hz"),
+        ("[sensor]\nsample_rate_hz = 1000.0\n", "sample_rate_hz", "sample_rate_hz"),
+        ("[sensor.daq]\nadc_bits = 99999999999\n", "adc_bits", "adc_bits"),
+        (gauges, "sensor.layout.gauges[1].angle_deg", "angle_deg = 400.0"),
+        ("[sensor]\ndaq.noise_ue = -1.0\n", "sensor.daq.noise_ue", "daq.noise_ue"),
+    ];
+    for (table, field, written) in cases {
+        let text = format!("{base}\n{table}");
+        std::fs::write(&path, &text).unwrap();
+        let vehicle: toml::Table = toml::from_str(&text).unwrap();
+        let sensor = vehicle["sensor"].as_table().unwrap();
+        let e = itire::scenario::sensor_config(&path, sensor, None).unwrap_err();
+        let line = text.lines().position(|l| l.starts_with(written)).unwrap() + 1;
+        assert_eq!((e.line, e.field.as_deref()), (Some(line), Some(field)), "{table}: {e}");
+        assert_eq!(e.file, path);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
