@@ -37,7 +37,24 @@ pub struct WheelScores {
     /// The same baseline at the estimates' instants.
     pub baseline_fy_passage: ErrorAccumulator,
     pub estimates: u64,
+    /// Passages the extractor closed, and those it flagged (no features).
+    pub passages: u64,
     pub flagged_passages: u64,
+}
+
+impl WheelScores {
+    /// What a user must hear of a wheel whose estimator got nothing to work
+    /// with from the passages the extractor closed (a sensor whose sample
+    /// rate or ADC range does not suit the run): its scores are NaN.
+    pub fn warning(&self, wheel: Wheel) -> Option<String> {
+        (self.passages > 0 && self.estimates == 0).then(|| {
+            format!(
+                "{wheel}: no estimate from {} passages (see the quality column of features.csv, and check the \
+                 sensor's sample rate against the speed and its ADC range)",
+                self.passages
+            )
+        })
+    }
 }
 
 /// What one run reports.
@@ -421,6 +438,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                 obs.signals(*wheel, tires[k].take_signals());
             }
             for f in &features {
+                scores[k].passages += 1;
                 if !f.quality.is_ok() {
                     scores[k].flagged_passages += 1;
                 }

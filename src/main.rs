@@ -167,6 +167,9 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
     }
     let started = std::time::Instant::now();
     let outcome = sweep::run_recorded(&spec, jobs, !a.json, a.rrd_dir.as_deref())?;
+    for w in &outcome.warnings {
+        eprintln!("warning: {w}");
+    }
     let report = &outcome.report;
     let json = serde_json::to_string_pretty(report).map_err(|e| Error::Other(e.to_string()))?;
     if let Some(path) = &a.out {

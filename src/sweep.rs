@@ -303,6 +303,8 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
 pub struct SweepOutcome {
     pub report: SweepReport,
     pub traces: Vec<(String, f64, Trace)>,
+    /// Wheels whose estimator had next to nothing to work with, by run.
+    pub warnings: Vec<String>,
 }
 
 /// Runs the sweep on a pool of `jobs` threads.
@@ -417,8 +419,14 @@ pub fn run_recorded(
     }
     let mut records = Vec::new();
     let mut traces = Vec::new();
+    let mut warnings = Vec::new();
     for r in results {
         let (j, run) = r?;
+        for w in Wheel::ALL {
+            if let Some(m) = run.scores[w.index()].warning(w) {
+                warnings.push(format!("{} at {} km/h: {m}", run.summary.maneuver, run.summary.speed_kmh));
+            }
+        }
         records.push(record_of(j, &run));
         if let Some(t) = run.trace {
             traces.push((run.summary.maneuver.clone(), run.summary.speed_kmh, t));
@@ -434,7 +442,7 @@ pub fn run_recorded(
         vehicle_digest: loaded.first().map(|(_, s)| vehicle_digest(s)).unwrap_or_default(),
         shard: spec.shard,
     });
-    Ok(SweepOutcome { report, traces })
+    Ok(SweepOutcome { report, traces, warnings })
 }
 
 fn seed_t1(speed: &str, w: Wheel, q: Quantity) -> Option<f64> {

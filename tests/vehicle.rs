@@ -289,16 +289,38 @@ fn a_missing_estimator_is_reported_and_half_of_one_is_refused() {
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["estimator"], serde_json::json!(false));
 
-    let builtin = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3/estimator/front"));
-    let front = path.parent().unwrap().join("f3/estimator/front");
-    std::fs::create_dir_all(&front).unwrap();
-    for f in std::fs::read_dir(builtin).unwrap() {
-        let f = f.unwrap().path();
-        std::fs::copy(&f, front.join(f.file_name().unwrap())).unwrap();
-    }
+    copy_builtin_estimator(&path, "front");
     let out = run(&path);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("f3/estimator/rear/manifest.json") && err.contains("missing"), "{err}");
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+}
+
+/// Copies one axle's built-in estimator beside the vehicle file at `vehicle`.
+fn copy_builtin_estimator(vehicle: &Path, axle: &str) {
+    let builtin = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3/estimator")).join(axle);
+    let dir = vehicle.parent().unwrap().join("f3/estimator").join(axle);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in std::fs::read_dir(builtin).unwrap() {
+        let f = f.unwrap().path();
+        std::fs::copy(&f, dir.join(f.file_name().unwrap())).unwrap();
+    }
+}
+
+/// A sensor sampled too slowly for the extractor gives no estimate: the run
+/// says so for each wheel instead of printing NaN errors alone.
+#[test]
+fn a_sensor_too_slow_for_the_extractor_is_reported() {
+    let path = bad_vehicle("slow-sensor", |t| format!("{t}\n[sensor.daq]\nsample_rate_hz = 100.0\n"));
+    for axle in ["front", "rear"] {
+        copy_builtin_estimator(&path, axle);
+    }
+    let out = itire(&["run", "lc", "--speed-kmh", "30", "--vehicle", path.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    for w in ["L1", "R1", "L2", "R2"] {
+        assert!(err.contains(&format!("warning: {w}: no estimate from")), "{w}: {err}");
+    }
     std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
 }
