@@ -155,3 +155,14 @@ fn unusable_command_lines_are_refused_before_running() {
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "a refused command left a file");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The time cap stops a stuck run, not a slow one: a DLC at the lowest
+/// entry speed needs longer than the 120 s safety stop, and finishes.
+#[test]
+fn a_slow_run_of_a_course_finishes() {
+    let out = itire(&["run", "dlc", "--speed-kmh", "5", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["duration_s"].as_f64().unwrap() > 120.0, "{}", v["duration_s"]);
+    assert_eq!(v["cones_hit"], serde_json::json!(0));
+}
