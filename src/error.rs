@@ -121,6 +121,16 @@ pub fn check_output_file(path: &Path) -> Result<(), InputError> {
     }
 }
 
+/// A number as an error message shows it: in scientific notation when very
+/// large or small (Rust's `{}` writes 1e300 with all its 301 digits).
+pub fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// `std::fs::create_dir_all`, with an error that names the folder.
 pub fn create_dir_all(dir: &Path) -> Result<(), InputError> {
     std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, format!("cannot create this folder: {e}")))
@@ -163,6 +173,16 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         dir
+    }
+
+    #[test]
+    fn numbers_in_messages_stay_short() {
+        assert_eq!(num(1e300), "1e300");
+        assert_eq!(num(-2.5e-9), "-2.5e-9");
+        assert_eq!(num(565.0), "565");
+        assert_eq!(num(-5.0), "-5");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(f64::NAN), "NaN");
     }
 
     #[test]

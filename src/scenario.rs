@@ -1,7 +1,7 @@
 //! A scenario: one vehicle file and one maneuver file (plus command-line
 //! overrides), loaded and checked into one value the co-simulation runs.
 
-use crate::error::{Error, InputError, Result};
+use crate::error::{Error, InputError, Result, num};
 use crate::estimator::cascade::{Cascade, MANIFEST};
 use crate::maneuver::ManeuverSpec;
 use crate::sensor::SensorConfig;
@@ -39,7 +39,7 @@ pub fn check_speed(speed_kmh: f64, option: &str) -> Result<(), InputError> {
         return Ok(());
     }
     let (lo, hi) = (SPEED_RANGE_KMH.start(), SPEED_RANGE_KMH.end());
-    Err(InputError::new("<command line>", format!("speed {speed_kmh} km/h: expected {lo} ..= {hi}"))
+    Err(InputError::new("<command line>", format!("speed {} km/h: expected {lo} ..= {hi}", num(speed_kmh)))
         .field(option))
 }
 

@@ -23,7 +23,7 @@ pub use spec::{Kind, ManeuverSpec};
 pub use swd::{SisRun, SwdProgram, SwdRecord, SwdSetup, SwdVerdict, evaluate_swd};
 pub use verdict::{CourseVerdict, GateVerdict, Verdict};
 
-use crate::error::InputError;
+use crate::error::{InputError, num};
 use spec::{AmplitudeRule, SpeedMode};
 
 /// What the driver / maneuver sees of the car each step (world frame: x
@@ -84,9 +84,8 @@ impl VehicleInfo {
         ];
         for (name, v, lo, hi) in checks {
             if !(v.is_finite() && v >= lo && v <= hi) {
-                return Err(
-                    InputError::new("<vehicle>", format!("{v} is out of range [{lo}, {hi}]")).field(name)
-                );
+                return Err(InputError::new("<vehicle>", format!("{} is out of range [{lo}, {hi}]", num(v)))
+                    .field(name));
             }
         }
         Ok(())
@@ -199,7 +198,7 @@ impl ManeuverRun {
             let (lo, hi) = (spec::SPEED_RANGE_KMH.start(), spec::SPEED_RANGE_KMH.end());
             return Err(InputError::new(
                 &spec.path,
-                format!("speed {speed_kmh} km/h is out of range [{lo}, {hi}]"),
+                format!("speed {} km/h is out of range [{lo}, {hi}]", num(speed_kmh)),
             )
             .field("speed_kmh"));
         }

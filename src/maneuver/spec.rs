@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::InputError;
+use crate::error::{InputError, num};
 
 /// The entry speeds a run may have [km/h]: the maneuver file's default and
 /// the command line's override are held to the same range.
@@ -470,7 +470,7 @@ impl ManeuverSpec {
             if v.is_finite() && v >= lo && v <= hi {
                 Ok(())
             } else {
-                Err(self.err(t, table, field, format!("{v} is out of range [{lo}, {hi}]")))
+                Err(self.err(t, table, field, format!("{} is out of range [{lo}, {hi}]", num(v))))
             }
         };
         let h = &self.header;

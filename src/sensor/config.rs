@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::layout::LayoutConfig;
-use crate::error::InputError;
+use crate::error::{InputError, num};
 
 /// The whole sensing-chain configuration of one tire type (the vehicle file
 /// embeds it as a `[sensor]` table; all four tires share it, the per-unit
@@ -358,11 +358,11 @@ fn err(field: &str, msg: impl Into<String>) -> InputError {
 }
 
 fn check_pos(v: f64, field: &str) -> Result<(), InputError> {
-    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(err(field, format!("must be > 0, got {v}"))) }
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(err(field, format!("must be > 0, got {}", num(v)))) }
 }
 
 fn check_nonneg(v: f64, field: &str) -> Result<(), InputError> {
-    if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(err(field, format!("must be ≥ 0, got {v}"))) }
+    if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(err(field, format!("must be ≥ 0, got {}", num(v)))) }
 }
 
 /// Highest sample or synthesis rate [Hz].

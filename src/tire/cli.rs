@@ -2,7 +2,7 @@
 
 use super::mf::{MagicFormula, MfOptions, SlipInput};
 use super::tir::TireParams;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, num};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -48,7 +48,7 @@ fn check_finite(name: &str, v: f64) -> Result<()> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(Error::usage(format!("--{name} must be a finite number, got {v}")))
+        Err(Error::usage(format!("--{name} must be a finite number, got {}", num(v))))
     }
 }
 

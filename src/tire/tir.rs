@@ -13,7 +13,7 @@
 //! as the tire, negative friction/stiffness scalings, MF 6.x pressures ≤ 0).
 //! A section this reader does not know is only a warning (tools add theirs).
 
-use crate::error::InputError;
+use crate::error::{InputError, num};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -752,7 +752,7 @@ impl TireParams {
         ];
         for (k, v) in positive {
             if v <= 0.0 {
-                return Err(InputError::new(path, format!("must be > 0, got {v}"))
+                return Err(InputError::new(path, format!("must be > 0, got {}", num(v)))
                     .at_line(line_of(k))
                     .field(k));
             }
@@ -763,7 +763,7 @@ impl TireParams {
             for (keys, v) in [(["NOMPRES", "IP_NOM"], self.nompres), (["INFLPRES", "IP"], self.inflpres)] {
                 if v <= 0.0 {
                     let k = keys.into_iter().find(|k| has(k)).unwrap_or(keys[0]);
-                    return Err(InputError::new(path, format!("pressure must be > 0 Pa, got {v}"))
+                    return Err(InputError::new(path, format!("pressure must be > 0 Pa, got {}", num(v)))
                         .at_line(line_of(k))
                         .field(k));
                 }
@@ -801,7 +801,7 @@ impl TireParams {
             ("LMUV", c.lmuv),
         ] {
             if v < 0.0 {
-                return Err(InputError::new(path, format!("scaling factor must be >= 0, got {v}"))
+                return Err(InputError::new(path, format!("scaling factor must be >= 0, got {}", num(v)))
                     .at_line(line_of(k))
                     .field(k));
             }
@@ -820,7 +820,7 @@ impl TireParams {
                 ("LATERAL_STIFFNESS", self.c.lateral_stiffness),
             ] {
                 if v <= 0.0 {
-                    return Err(InputError::new(path, format!("must be > 0, got {v}"))
+                    return Err(InputError::new(path, format!("must be > 0, got {}", num(v)))
                         .at_line(line_of(k))
                         .field(k));
                 }

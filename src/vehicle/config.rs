@@ -3,7 +3,7 @@
 //! default. Values are checked for physical range with errors naming the
 //! file and field.
 
-use crate::error::InputError;
+use crate::error::{InputError, num};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -209,9 +209,11 @@ impl VehicleConfig {
         ];
         for &(field, value, lo, hi) in checks {
             if !value.is_finite() || value < lo || value > hi {
-                let mut e =
-                    InputError::new(path, format!("value {value} is out of range: expected {lo} ..= {hi}"))
-                        .field(field);
+                let mut e = InputError::new(
+                    path,
+                    format!("value {} is out of range: expected {lo} ..= {hi}", num(value)),
+                )
+                .field(field);
                 if let Some(line) = line_of_key(text, field) {
                     e = e.at_line(line);
                 }
