@@ -516,7 +516,7 @@ impl TireParams {
         // key -> index into p.raw of its last occurrence (parse time only).
         let mut index: HashMap<String, usize> = HashMap::new();
         // (namespace, key) -> line of its first occurrence; see `namespace`.
-        let mut seen: HashMap<(String, String), usize> = HashMap::new();
+        let mut seen: HashMap<(String, String), (usize, String)> = HashMap::new();
         let mut last_line = 0usize;
 
         for (i, line) in text.lines().enumerate() {
@@ -572,13 +572,22 @@ impl TireParams {
             let reads = p.slot(&key).is_some()
                 || matches!(key.as_str(), "FITTYP" | "TYRESIDE" | "PROPERTY_FILE_FORMAT");
             let namespace = if reads && section != "UNITS" { "*".to_string() } else { section.clone() };
-            if let Some(first) = seen.insert((namespace, key.clone()), n) {
-                return Err(InputError::new(
-                    path,
-                    format!("`{key}` is set twice: first on line {first}, again here; keep one"),
-                )
-                .at_line(n)
-                .field(key));
+            // IP_NOM and IP are other names of NOMPRES and INFLPRES: one value each.
+            let value_of = match key.as_str() {
+                "IP_NOM" => "NOMPRES",
+                "IP" => "INFLPRES",
+                k => k,
+            };
+            if let Some((first, first_key)) = seen.insert((namespace, value_of.to_string()), (n, key.clone()))
+            {
+                let what = if first_key == key {
+                    format!("`{key}` is set twice: first on line {first}")
+                } else {
+                    format!("`{key}` sets the same value as `{first_key}` on line {first}")
+                };
+                return Err(InputError::new(path, format!("{what}, again here; keep one"))
+                    .at_line(n)
+                    .field(key));
             }
             check_quotes(value_str).map_err(|m| InputError::new(path, m).at_line(n).field(&key))?;
             let value = parse_value(value_str);

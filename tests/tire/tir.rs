@@ -293,6 +293,11 @@ fn repeated_keys_name_both_lines() {
     assert_eq!(parse_err(&text).field.as_deref(), Some("PCX1"));
     let text = fsae_original_text().replacen("[UNITS]", "[UNITS]\nLENGTH = 'meter'", 1);
     assert_eq!(parse_err(&text).field.as_deref(), Some("LENGTH"));
+    // An older name of the same value (IP_NOM for NOMPRES).
+    let text = set_key(&fsae_original_text(), "NOMPRES", "85000\nIP_NOM = 90000");
+    let e = parse_err(&text);
+    assert_eq!(e.field.as_deref(), Some("IP_NOM"), "{e}");
+    assert!(e.to_string().contains(&format!("as `NOMPRES` on line {}", line_of(&text, "NOMPRES"))), "{e}");
     // [UNITS] MASS and [INERTIA] MASS are different keys (the reference files).
     assert!(parse(&fsae_original_text()).raw.iter().filter(|e| e.key == "MASS").count() == 2);
 }
