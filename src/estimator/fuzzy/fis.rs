@@ -445,6 +445,9 @@ fn parse_rule(
         _ => return Err(e("connective", format!("connective `{conn}` must be 1 (and) or 2 (or)"))),
     };
     let weight = parse_num(w).map_err(|m| e("weight", m))?;
+    if !(weight.is_finite() && weight >= 0.0) {
+        return Err(e("weight", format!("weight `{}` must be a finite number ≥ 0", w.trim())));
+    }
     let nums = |s: &str, out: &mut Vec<f64>| -> Result<(), (String, String)> {
         out.clear();
         for t in s.split_whitespace() {

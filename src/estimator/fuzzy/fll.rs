@@ -360,6 +360,9 @@ fn parse_rule(text: &str, def: &EngineDef) -> Result<Rule, (String, String)> {
             Some(&"with") => {
                 let w = tok.get(i + 1).ok_or_else(|| e("with", "missing weight".into()))?;
                 weight = parse_num(w).map_err(|m| e("with", m))?;
+                if !(weight.is_finite() && weight >= 0.0) {
+                    return Err(e("with", format!("weight `{w}` must be a finite number ≥ 0")));
+                }
                 if tok.len() > i + 2 {
                     return Err(e(tok[i + 2], "unexpected text after the weight".into()));
                 }
