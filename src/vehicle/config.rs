@@ -207,33 +207,29 @@ impl VehicleConfig {
             ("spin_inertia_rear_kgm2", self.tires.spin_inertia_rear_kgm2, 0.01, 100.0),
             ("friction_scale", self.road.friction_scale, 0.05, 2.0),
         ];
+        // An error at `field`, on the line where `key = ...` is written.
+        let fail = |field: &str, key: &str, message: String| {
+            let e = InputError::new(path, message).field(field);
+            match line_of_key(text, key) {
+                Some(line) => e.at_line(line),
+                None => e,
+            }
+        };
         for &(field, value, lo, hi) in checks {
             if !value.is_finite() || value < lo || value > hi {
-                let mut e = InputError::new(
-                    path,
-                    format!("value {} is out of range: expected {lo} ..= {hi}", num(value)),
-                )
-                .field(field);
-                if let Some(line) = line_of_key(text, field) {
-                    e = e.at_line(line);
-                }
-                return Err(e);
+                let m = format!("value {} is out of range: expected {lo} ..= {hi}", num(value));
+                return Err(fail(field, field, m));
             }
         }
         let presets = self.estimator.iter().flat_map(|e| e.cascade_by_preset.keys());
         if let Some(p) = presets.into_iter().find(|p| !crate::sensor::config::PRESETS.contains(&p.as_str())) {
-            let mut e = InputError::new(
-                path,
-                format!(
-                    "unknown sensor preset `{p}`: expected one of {}",
-                    crate::sensor::config::PRESETS.join(", ")
-                ),
-            )
-            .field(format!("estimator.cascade_by_preset.{p}"));
-            if let Some(line) = line_of_key(text, p).or_else(|| line_of_key(text, "cascade_by_preset")) {
-                e = e.at_line(line);
-            }
-            return Err(e);
+            let m = format!(
+                "unknown sensor preset `{p}`: expected one of {}",
+                crate::sensor::config::PRESETS.join(", ")
+            );
+            // An inline table (`cascade_by_preset = { … }`) has no line of its own per key.
+            let key = if line_of_key(text, p).is_some() { p.as_str() } else { "cascade_by_preset" };
+            return Err(fail(&format!("estimator.cascade_by_preset.{p}"), key, m));
         }
         // A tire file that is not there is this file's mistake: name the field.
         let base = path.parent().unwrap_or(Path::new("."));
@@ -241,11 +237,7 @@ impl VehicleConfig {
             let tir = base.join(file);
             if !tir.is_file() {
                 let why = std::fs::metadata(&tir).map_or_else(|e| e.to_string(), |_| "not a file".into());
-                let mut e = InputError::new(path, format!("tire file {}: {why}", tir.display())).field(field);
-                if let Some(line) = line_of_key(text, field) {
-                    e = e.at_line(line);
-                }
-                return Err(e);
+                return Err(fail(field, field, format!("tire file {}: {why}", tir.display())));
             }
         }
         Ok(())
