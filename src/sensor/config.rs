@@ -377,7 +377,7 @@ impl SensorConfig {
         if PRESETS.contains(&name) {
             Ok(SensorConfig { preset: name.into(), ..Default::default() })
         } else {
-            Err(err("preset", format!("unknown preset `{name}` (expected `modern` or `seed-daq`)")))
+            Err(err("preset", format!("unknown preset `{name}` (expected `{}`)", PRESETS.join("` or `"))))
         }
     }
 
@@ -491,8 +491,9 @@ impl SensorConfig {
                 return Err(err(
                     f,
                     format!(
-                        "{v} µε: expected less than the ADC full scale daq.adc_range_ue = {}",
-                        d.adc_range_ue
+                        "{} µε: expected less than the ADC full scale daq.adc_range_ue = {}",
+                        num(v),
+                        num(d.adc_range_ue)
                     ),
                 ));
             }
