@@ -416,17 +416,11 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let mut state = car.state();
     let mut after = car.tire_states();
     let mut history = after.map(|s| TruthHistory::new(dt, s));
-    // The safety stop, and for a course three times what it takes at the
-    // entry speed: a slow run of a long course is not a stuck one.
-    let time_limit = match maneuver.course() {
-        Some(c) if v0 > 0.0 => s.settings.max_duration.max(3.0 * (c.x_end - x0) / v0),
-        _ => s.settings.max_duration,
-    };
     while !maneuver.finished() {
-        if state.t > time_limit {
+        if state.t > s.settings.max_duration {
             return Err(Error::simulation(
                 state.t,
-                format!("the maneuver did not finish within {time_limit:.0} s"),
+                format!("the maneuver did not finish within {} s", s.settings.max_duration),
             ));
         }
         let cmd = maneuver.step(&observation(&state), dt);

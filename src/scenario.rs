@@ -155,13 +155,15 @@ pub struct CosimSettings {
     pub warmup: f64,
     /// Tire (and DAQ) temperature during the run [°C].
     pub tire_temperature_c: f64,
-    /// Safety stop [s].
+    /// Safety stop [s]. A course ends itself (its driver gives up after
+    /// twice the time the course takes at the entry speed, plus 10 s), and
+    /// the SWD program has a fixed length; this stops whatever does not.
     pub max_duration: f64,
 }
 
 impl Default for CosimSettings {
     fn default() -> Self {
-        Self { step: 1e-3, warmup: 0.5, tire_temperature_c: 25.0, max_duration: 120.0 }
+        Self { step: 1e-3, warmup: 0.5, tire_temperature_c: 25.0, max_duration: 600.0 }
     }
 }
 

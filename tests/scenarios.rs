@@ -156,8 +156,8 @@ fn unusable_command_lines_are_refused_before_running() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The time cap stops a stuck run, not a slow one: a DLC at the lowest
-/// entry speed needs longer than the 120 s safety stop, and finishes.
+/// The safety stop catches a stuck run, not a slow one: a DLC at the
+/// lowest entry speed takes 155 s, and finishes.
 #[test]
 fn a_slow_run_of_a_course_finishes() {
     let out = itire(&["run", "dlc", "--speed-kmh", "5", "--json"]);
