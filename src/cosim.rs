@@ -37,7 +37,7 @@ pub struct WheelScores {
     /// The same baseline at the estimates' instants.
     pub baseline_fy_passage: ErrorAccumulator,
     pub estimates: u64,
-    /// Passages the extractor closed, and those it flagged (no features).
+    /// Passages the extractor closed, and those with a quality flag set.
     pub passages: u64,
     pub flagged_passages: u64,
 }
@@ -101,6 +101,17 @@ pub struct RunResult {
     pub scores: [WheelScores; 4],
     #[serde(skip)]
     pub trace: Option<Trace>,
+}
+
+impl RunResult {
+    /// One line per wheel whose estimator got nothing to work with
+    /// ([`WheelScores::warning`]); none when the run has no estimator.
+    pub fn warnings(&self) -> Vec<String> {
+        if !self.summary.estimator {
+            return Vec::new();
+        }
+        Wheel::ALL.iter().zip(&self.scores).filter_map(|(&w, sc)| sc.warning(w)).collect()
+    }
 }
 
 /// A wheel's place on the car, in the chassis frame (origin at the CG, x

@@ -92,20 +92,19 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 /// exists and is not a regular file (a folder, a device) is refused; through a
 /// symbolic link, the file it points to is replaced. Errors name the path.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), InputError> {
-    let fail = |p: &Path, m: String| InputError::new(p, m);
-    let target = match std::fs::metadata(path) {
-        Ok(m) if m.is_file() => std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf()),
-        Ok(_) => return Err(fail(path, "exists and is not a regular file: give a file name".into())),
-        Err(_) => path.to_path_buf(),
+    check_output_file(path)?;
+    let target = if path.is_file() {
+        std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
+    } else {
+        path.to_path_buf()
     };
     let dir = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    create_dir_all(dir)?;
     let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let written = std::fs::write(&tmp, contents).and_then(|()| std::fs::rename(&tmp, &target));
     written.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        fail(path, format!("cannot write: {e}"))
+        InputError::new(path, format!("cannot write: {e}"))
     })
 }
 

@@ -22,12 +22,17 @@ pub fn default_vehicle_path() -> PathBuf {
     data_root().join("vehicles/f3.toml")
 }
 
+/// The folder of the built-in maneuver files.
+fn builtin_maneuver_dir() -> PathBuf {
+    data_root().join("maneuvers")
+}
+
 pub fn maneuver_path(name: &str) -> PathBuf {
     let p = Path::new(name);
     if p.extension().is_some() || p.components().count() > 1 {
         p.to_path_buf()
     } else {
-        data_root().join("maneuvers").join(format!("{name}.toml"))
+        builtin_maneuver_dir().join(format!("{name}.toml"))
     }
 }
 
@@ -45,8 +50,7 @@ pub fn check_speed(speed_kmh: f64, option: &str) -> Result<(), InputError> {
 
 /// The names of the built-in maneuvers (the files in `maneuvers/`), sorted.
 pub fn builtin_maneuvers() -> Vec<String> {
-    let dir = data_root().join("maneuvers");
-    let mut names: Vec<String> = std::fs::read_dir(dir)
+    let mut names: Vec<String> = std::fs::read_dir(builtin_maneuver_dir())
         .into_iter()
         .flatten()
         .flatten()
@@ -194,8 +198,7 @@ impl Scenario {
         sensor_preset: Option<&str>,
     ) -> Result<Scenario> {
         let vehicle = VehicleModel::load(vehicle_path)?;
-        let builtin_dir = data_root().join("maneuvers");
-        if !maneuver_path.exists() && maneuver_path.parent() == Some(builtin_dir.as_path()) {
+        if !maneuver_path.exists() && maneuver_path.parent() == Some(builtin_maneuver_dir().as_path()) {
             let name = maneuver_path.file_stem().unwrap_or_default().to_string_lossy();
             return Err(Error::usage(format!(
                 "no built-in maneuver `{name}` (built-in: {}) and no file of that name",

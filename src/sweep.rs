@@ -422,10 +422,8 @@ pub fn run_recorded(
     let mut warnings = Vec::new();
     for r in results {
         let (j, run) = r?;
-        for w in Wheel::ALL {
-            if let Some(m) = run.scores[w.index()].warning(w) {
-                warnings.push(format!("{} at {} km/h: {m}", run.summary.maneuver, run.summary.speed_kmh));
-            }
+        for m in run.warnings() {
+            warnings.push(format!("{} at {} km/h: {m}", run.summary.maneuver, run.summary.speed_kmh));
         }
         records.push(record_of(j, &run));
         if let Some(t) = run.trace {

@@ -137,12 +137,8 @@ pub fn run_with_recording(
     if let Some(r) = rr {
         r.commit()?;
     }
-    if result.summary.estimator {
-        for (k, w) in crate::types::Wheel::ALL.iter().enumerate() {
-            if let Some(m) = result.scores[k].warning(*w) {
-                eprintln!("warning: {m}");
-            }
-        }
+    for m in result.warnings() {
+        eprintln!("warning: {m}");
     }
     if json {
         println!(

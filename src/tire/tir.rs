@@ -515,7 +515,7 @@ impl TireParams {
         let mut section = String::new();
         // key -> index into p.raw of its last occurrence (parse time only).
         let mut index: HashMap<String, usize> = HashMap::new();
-        // (namespace, key) -> line of its first occurrence; see `namespace`.
+        // (namespace, key of the value) -> line and key as first written; see `namespace`.
         let mut seen: HashMap<(String, String), (usize, String)> = HashMap::new();
         let mut last_line = 0usize;
 
