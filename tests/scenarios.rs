@@ -110,6 +110,19 @@ fn bad_maneuver_files_exit_2_naming_the_field() {
         ("lc", "speed_kmh = 80.0", "speed_kmh = 2.0", ":16: field `maneuver.speed_kmh`"),
         // Lanes narrower than the gap between the wheels used to pass.
         ("dlc", "width_factor = 1.0", "width_factor = 0.2", ":32: field `course.width_factor`"),
+        // Amplitudes that never reach the start of steer used to exit 0 with "no BOS".
+        (
+            "swd",
+            "amplitude_rule = \"multiple\"",
+            "amplitude_rule = \"fixed\"\namplitude_deg = 4.0",
+            ":29: field `swd.amplitude_deg`: the amplitude 4° is not above the 5°",
+        ),
+        (
+            "swd",
+            "amplitude_multiple = 6.5",
+            "amplitude_multiple = 0.2",
+            ":29: field `swd.amplitude_multiple`",
+        ),
     ];
     for (maneuver, from, to, expected) in cases {
         let text = std::fs::read_to_string(maneuver_path(maneuver)).unwrap();

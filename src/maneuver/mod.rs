@@ -246,6 +246,14 @@ impl ManeuverRun {
                         (deg.to_radians(), format!("fixed {deg} deg"))
                     }
                 };
+                if amplitude.to_degrees() <= swd::BOS_THRESHOLD_DEG {
+                    let field = match w.amplitude_rule {
+                        AmplitudeRule::Multiple => "amplitude_multiple",
+                        _ => "amplitude_deg",
+                    };
+                    let why = format!("{} ({rule})", spec::below_bos(amplitude.to_degrees()));
+                    return Err(spec.field_err("swd", field, why));
+                }
                 let clamped = amplitude > vehicle.max_steer_sw;
                 if clamped {
                     notes.push(format!(
