@@ -88,6 +88,15 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             t * 1e3,
             10.0 / t
         );
+        // rapier's fixed cost per step: a ceiling on any run at this step.
+        let model = VehicleModel::load(&default_vehicle_path())?;
+        let (physics, _) = best_of(3, || crate::vehicle::bench_chassis_steps(&model, 10_000));
+        println!(
+            "  of which the rapier step of the chassis: {:.2} µs per step ({:.0} % of the vehicle; alone {:.0}× real time)",
+            physics * 1e6 / 10_000.0,
+            100.0 * physics / t,
+            10.0 / physics
+        );
     }
     if want("tire") {
         println!("Magic Formula combined-slip evaluation: {:.0} ns", crate::tire::mf::bench_eval(200_000));

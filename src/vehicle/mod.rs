@@ -215,30 +215,7 @@ impl Vehicle {
             }
         });
 
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, 0.0, -GRAVITY);
-        world.integration_parameters.dt = dt;
-        // One substep: the chassis has no contacts or joints to resolve, and
-        // the corner forces are computed once per step anyway (4 substeps, the
-        // default, cost a third of the vehicle's time and changed the sweep's
-        // errors in the third digit).
-        world.integration_parameters.num_solver_iterations = 1;
-        // Nor any position error to stabilize or collider to sweep for CCD:
-        // without those passes a step runs 3 % fewer instructions (callgrind),
-        // with bit-identical results.
-        world.integration_parameters.num_internal_stabilization_iterations = 0;
-        world.integration_parameters.max_ccd_substeps = 0;
-        let mass = MassProperties::new(
-            Vector::ZERO,
-            c.mass_kg,
-            Vector::new(c.roll_inertia_kgm2, c.pitch_inertia_kgm2, c.yaw_inertia_kgm2),
-        );
-        let body = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .additional_mass_properties(mass)
-                .can_sleep(false)
-                .translation(Vector::new(0.0, 0.0, h)),
-        );
+        let (world, body) = chassis_world(c, dt);
         let mut v = Vehicle {
             model,
             world,
@@ -659,6 +636,62 @@ impl Vehicle {
         }
         out
     }
+}
+
+/// The rapier world of the chassis: one dynamic body (no collider) of the
+/// chassis' mass and inertia at its CG height, stepped once per `dt`.
+fn chassis_world(c: &config::ChassisConfig, dt: f64) -> (PhysicsWorld, RigidBodyHandle) {
+    let h = c.cg_height_m;
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -GRAVITY);
+    world.integration_parameters.dt = dt;
+    // One substep: the chassis has no contacts or joints to resolve, and
+    // the corner forces are computed once per step anyway (4 substeps, the
+    // default, cost a third of the vehicle's time and changed the sweep's
+    // errors in the third digit).
+    world.integration_parameters.num_solver_iterations = 1;
+    // Nor any position error to stabilize or collider to sweep for CCD:
+    // without those passes a step runs 3 % fewer instructions (callgrind),
+    // with bit-identical results.
+    world.integration_parameters.num_internal_stabilization_iterations = 0;
+    world.integration_parameters.max_ccd_substeps = 0;
+    let mass = MassProperties::new(
+        Vector::ZERO,
+        c.mass_kg,
+        Vector::new(c.roll_inertia_kgm2, c.pitch_inertia_kgm2, c.yaw_inertia_kgm2),
+    );
+    let body = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .additional_mass_properties(mass)
+            .can_sleep(false)
+            .translation(Vector::new(0.0, 0.0, h)),
+    );
+    (world, body)
+}
+
+/// The wall time [s] of `steps` rapier steps of the chassis alone, with a
+/// force and a torque applied as the car applies its corner forces: the
+/// fixed cost of the physics engine in every vehicle step (`itire bench`).
+pub fn bench_chassis_steps(model: &VehicleModel, steps: usize) -> f64 {
+    let (mut world, body) = chassis_world(&model.config.chassis, 1e-3);
+    let weight = model.config.chassis.mass_kg * GRAVITY;
+    let start = std::time::Instant::now();
+    for _ in 0..steps {
+        let b = &mut world.bodies[body];
+        b.reset_forces(false);
+        b.reset_torques(false);
+        // Four corner forces and aligning moments, three aero forces.
+        for k in 0..4 {
+            let point = Vector::new(if k < 2 { 1.5 } else { -1.5 }, if k % 2 == 0 { 0.7 } else { -0.7 }, 0.0);
+            b.add_force_at_point(Vector::new(0.0, 0.0, 0.25 * weight), point, true);
+            b.add_torque(Vector::new(0.0, 0.0, 1.0), true);
+        }
+        for _ in 0..3 {
+            b.add_force_at_point(Vector::ZERO, Vector::new(0.0, 0.0, 0.3), true);
+        }
+        world.step();
+    }
+    start.elapsed().as_secs_f64()
 }
 
 /// The tire with the road's friction applied (LMUX, LMUY scaled).
