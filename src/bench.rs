@@ -98,6 +98,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             10.0 / physics
         );
     }
+    let mut sensor_rtf = None;
+    let mut cascade_s = None;
     if want("tire") {
         println!("Magic Formula combined-slip evaluation: {:.0} ns", crate::tire::mf::bench_eval(200_000));
     }
@@ -110,6 +112,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             passages,
             samples / 240_000.0
         );
+        sensor_rtf = Some(samples / 240_000.0);
     }
     if want("fuzzy") {
         let dir =
@@ -135,6 +138,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             cascade.manifest.blocks.len(),
             t / n as f64 * 1e6
         );
+        cascade_s = Some(t / n as f64);
         for (b, bm) in cascade.manifest.blocks.iter().enumerate() {
             let engine = crate::estimator::fuzzy::load(&dir.join(&bm.file))?;
             let rows = crate::estimator::fuzzy::random_rows(&engine, 5000, 7 + b as u64);
@@ -151,7 +155,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         println!("\none scenario in the loop (4 tires × 3 gauges at 20 kHz, estimator on every passage):");
         for m in ["dlc", "lc", "swd"] {
             let s = Scenario::load(&default_vehicle_path(), &maneuver_path(m), Some(80.0), 1, None)?;
-            let mut duration = 0.0;
             // The SWD's SIS (vehicle only, both directions) characterizes the
             // vehicle; timed apart so the run's own factor is comparable.
             let sis = if m == "swd" {
@@ -162,10 +165,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             };
             let options = || RunOptions { sis_amplitude: sis.map(|(_, a)| a), ..Default::default() };
             let (t, r) = best_of(a.repeat, || cosim::run(&s, options()));
-            if let Ok(r) = &r {
-                duration = r.summary.duration_s;
-            }
-            r?;
+            let r = r?;
+            let duration = r.summary.duration_s;
             let rtf = duration / t;
             let ratio = vehicle_rtf.map(|v| v / rtf).unwrap_or(f64::NAN);
             println!(
@@ -176,6 +177,22 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 println!(
                     "    before it, once per vehicle: the SIS that sets its amplitude (vehicle only, both directions) {:.0} ms",
                     t_sis * 1e3
+                );
+            }
+            // Where a simulated second goes, from the parts timed alone.
+            if let (Some(v), Some(sensors), Some(c)) = (vehicle_rtf, sensor_rtf, cascade_s) {
+                let per_s = |rtf: f64| 1e3 / rtf;
+                let estimates = r.scores.iter().map(|w| w.estimates as f64).sum::<f64>() / duration;
+                let cascade_ms = estimates * c * 1e3;
+                let rest = per_s(rtf) - per_s(v) - per_s(sensors) - cascade_ms;
+                println!(
+                    "    per simulated second {:.1} ms; the parts timed alone: vehicle {:.1}, sensor chains {:.1}, \
+                     cascade {:.2} ({estimates:.0} estimates); the rest {rest:.1} (driver, feature walk, scoring, \
+                     and the machine's drift between the timings); 300× leaves 3.3 ms",
+                    per_s(rtf),
+                    per_s(v),
+                    per_s(sensors),
+                    cascade_ms
                 );
             }
         }
