@@ -98,8 +98,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             10.0 / physics
         );
     }
-    let mut sensor_rtf = None;
-    let mut cascade_s = None;
     if want("tire") {
         println!("Magic Formula combined-slip evaluation: {:.0} ns", crate::tire::mf::bench_eval(200_000));
     }
@@ -112,7 +110,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             passages,
             samples / 240_000.0
         );
-        sensor_rtf = Some(samples / 240_000.0);
     }
     if want("fuzzy") {
         let dir =
@@ -138,7 +135,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             cascade.manifest.blocks.len(),
             t / n as f64 * 1e6
         );
-        cascade_s = Some(t / n as f64);
         for (b, bm) in cascade.manifest.blocks.iter().enumerate() {
             let engine = crate::estimator::fuzzy::load(&dir.join(&bm.file))?;
             let rows = crate::estimator::fuzzy::random_rows(&engine, 5000, 7 + b as u64);
@@ -179,20 +175,20 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                     t_sis * 1e3
                 );
             }
-            // Where a simulated second goes, from the parts timed alone.
-            if let (Some(v), Some(sensors), Some(c)) = (vehicle_rtf, sensor_rtf, cascade_s) {
-                let per_s = |rtf: f64| 1e3 / rtf;
-                let estimates = r.scores.iter().map(|w| w.estimates as f64).sum::<f64>() / duration;
-                let cascade_ms = estimates * c * 1e3;
-                let rest = per_s(rtf) - per_s(v) - per_s(sensors) - cascade_ms;
+            // Where a simulated second goes, timed inside one more run.
+            let timed = cosim::run(&s, RunOptions { time_phases: true, ..options() })?;
+            if let Some(p) = timed.phase_times {
+                let ms = |x: f64| x / duration * 1e3;
+                let total = p.maneuver + p.vehicle + p.sensors + p.estimator + p.rest;
                 println!(
-                    "    per simulated second {:.1} ms; the parts timed alone: vehicle {:.1}, sensor chains {:.1}, \
-                     cascade {:.2} ({estimates:.0} estimates); the rest {rest:.1} (driver, feature walk, scoring, \
-                     and the machine's drift between the timings); 300× leaves 3.3 ms",
-                    per_s(rtf),
-                    per_s(v),
-                    per_s(sensors),
-                    cascade_ms
+                    "    per simulated second, timed inside the run: {:.1} ms = vehicle {:.1} + sensor chains {:.1} \
+                     + estimator {:.2} + maneuver {:.2} + scoring and the rest {:.2} (300× leaves 3.3 ms)",
+                    ms(total),
+                    ms(p.vehicle),
+                    ms(p.sensors),
+                    ms(p.estimator),
+                    ms(p.maneuver),
+                    ms(p.rest)
                 );
             }
         }

@@ -101,6 +101,9 @@ pub struct RunResult {
     pub scores: [WheelScores; 4],
     #[serde(skip)]
     pub trace: Option<Trace>,
+    /// With [`RunOptions::time_phases`].
+    #[serde(skip)]
+    pub phase_times: Option<PhaseTimes>,
 }
 
 impl RunResult {
@@ -181,6 +184,46 @@ pub struct RunOptions<'a> {
     /// already known ([`sis_amplitude`] of the same vehicle and settings; a
     /// sweep measures it once, as FMVSS 126 does per vehicle).
     pub sis_amplitude: Option<f64>,
+    /// Time the run's phases ([`PhaseTimes`]; `itire bench`): a clock read
+    /// at every phase boundary, a few per cent of a run.
+    pub time_phases: bool,
+}
+
+/// Wall time [s] of each phase of a run's loop, read inside the loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// The maneuver: driver, speed control, cone check, verdict records.
+    pub maneuver: f64,
+    /// The vehicle step (rapier, suspension, tires).
+    pub vehicle: f64,
+    /// The four intelligent tires: synthesis, DAQ, feature extraction.
+    pub sensors: f64,
+    /// The estimators: feature walk and cascade, per passage.
+    pub estimator: f64,
+    /// Scoring, truth history, now-cast, observers and the rest of the loop.
+    pub rest: f64,
+}
+
+/// Laps of [`PhaseTimes`]: each lap adds the time since the previous one to
+/// a phase.
+struct PhaseClock {
+    last: std::time::Instant,
+    times: PhaseTimes,
+}
+
+impl PhaseClock {
+    fn start(on: bool) -> Option<PhaseClock> {
+        on.then(|| PhaseClock { last: std::time::Instant::now(), times: PhaseTimes::default() })
+    }
+}
+
+#[inline]
+fn lap(clock: &mut Option<PhaseClock>, phase: fn(&mut PhaseTimes) -> &mut f64) {
+    if let Some(c) = clock {
+        let now = std::time::Instant::now();
+        *phase(&mut c.times) += (now - c.last).as_secs_f64();
+        c.last = now;
+    }
 }
 
 pub fn vehicle_info(s: &Scenario) -> VehicleInfo {
@@ -427,6 +470,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let mut state = car.state();
     let mut after = car.tire_states();
     let mut history = after.map(|s| TruthHistory::new(dt, s));
+    let mut clock = PhaseClock::start(options.time_phases);
     while !maneuver.finished() {
         if state.t > s.settings.max_duration {
             return Err(Error::simulation(
@@ -436,15 +480,19 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         }
         let cmd = maneuver.step(&observation(&state), dt);
         let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };
+        lap(&mut clock, |p| &mut p.maneuver);
         car.step(controls)?;
         let before = std::mem::replace(&mut after, car.tire_states());
         state = car.state();
         step_index += 1;
+        lap(&mut clock, |p| &mut p.vehicle);
 
         for (k, wheel) in Wheel::ALL.iter().enumerate() {
             history[k].push(after[k]);
             features.clear();
+            lap(&mut clock, |p| &mut p.rest);
             tires[k].advance(&before[k], &after[k], s.settings.tire_temperature_c, &mut features);
+            lap(&mut clock, |p| &mut p.sensors);
             if tap && let Some(obs) = options.observer.as_deref_mut() {
                 obs.signals(*wheel, tires[k].take_signals());
             }
@@ -456,9 +504,10 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                 if let Some(obs) = options.observer.as_deref_mut() {
                     obs.features(f);
                 }
-                if let Some(est) = estimators[k].as_mut()
-                    && let Some(e) = est.consume(f)
-                {
+                lap(&mut clock, |p| &mut p.rest);
+                let estimate = estimators[k].as_mut().and_then(|est| est.consume(f));
+                lap(&mut clock, |p| &mut p.estimator);
+                if let Some(e) = estimate {
                     scores[k].estimates += 1;
                     if let Some(tr) = trace.as_mut() {
                         tr.dated[k].push((e.t, [e.alpha, e.fz, e.fx, e.fy]));
@@ -527,6 +576,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
                 tick();
             }
         }
+        lap(&mut clock, |p| &mut p.rest);
     }
     summary.duration_s = car.time();
     let verdict = maneuver.verdict();
@@ -540,5 +590,5 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     if let Some(obs) = options.observer.as_deref_mut() {
         obs.finish(&summary)?;
     }
-    Ok(RunResult { summary, scores, trace })
+    Ok(RunResult { summary, scores, trace, phase_times: clock.map(|c| c.times) })
 }

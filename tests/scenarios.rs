@@ -179,3 +179,20 @@ fn a_slow_run_of_a_course_finishes() {
     assert!(v["duration_s"].as_f64().unwrap() > 120.0, "{}", v["duration_s"]);
     assert_eq!(v["cones_hit"], serde_json::json!(0));
 }
+
+#[test]
+fn timing_the_phases_leaves_the_run_unchanged() {
+    let s =
+        Scenario::load(&default_vehicle_path(), &maneuver_path("lc"), Some(80.0), 1, None).expect("scenario");
+    let plain = cosim::run(&s, RunOptions::default()).expect("run");
+    let timed = cosim::run(&s, RunOptions { time_phases: true, ..Default::default() }).expect("run");
+    assert!(plain.phase_times.is_none());
+    let p = timed.phase_times.expect("phase times");
+    for (name, t) in
+        [("vehicle", p.vehicle), ("sensors", p.sensors), ("estimator", p.estimator), ("maneuver", p.maneuver)]
+    {
+        assert!(t > 0.0 && t.is_finite(), "{name}: {t} s");
+    }
+    let json = |r: &RunResult| serde_json::to_string(&(&r.summary, &r.scores)).unwrap();
+    assert_eq!(json(&plain), json(&timed));
+}
