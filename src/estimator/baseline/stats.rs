@@ -218,23 +218,30 @@ fn invert_sf(q: f64, x0: f64, sf: impl Fn(f64) -> f64, pdf: impl Fn(f64) -> f64)
     x
 }
 
+/// The quantile of a distribution symmetric about 0 where it needs no
+/// inversion: NaN outside [0, 1], ±∞ at 0 and 1, 0 at ½, and below ½ the
+/// mirror of `quantile(1 − p)`; `None` for p in (½, 1).
+fn symmetric_quantile_edges(p: f64, quantile: impl Fn(f64) -> f64) -> Option<f64> {
+    if !(0.0..=1.0).contains(&p) {
+        Some(f64::NAN)
+    } else if p == 0.0 {
+        Some(f64::NEG_INFINITY)
+    } else if p == 1.0 {
+        Some(f64::INFINITY)
+    } else if p < 0.5 {
+        Some(-quantile(1.0 - p))
+    } else if p == 0.5 {
+        Some(0.0)
+    } else {
+        None
+    }
+}
+
 /// Quantile of the standard normal distribution (NaN outside (0, 1),
 /// ±∞ at 0 and 1).
 pub fn normal_quantile(p: f64) -> f64 {
-    if !(0.0..=1.0).contains(&p) {
-        return f64::NAN;
-    }
-    if p == 0.0 {
-        return f64::NEG_INFINITY;
-    }
-    if p == 1.0 {
-        return f64::INFINITY;
-    }
-    if p < 0.5 {
-        return -normal_quantile(1.0 - p);
-    }
-    if p == 0.5 {
-        return 0.0;
+    if let Some(x) = symmetric_quantile_edges(p, normal_quantile) {
+        return x;
     }
     let q = 1.0 - p;
     // Starting value: a logistic-type approximation, then Newton.
@@ -261,20 +268,11 @@ fn t_expansion(z: f64, dof: f64) -> f64 {
 /// (`dof` > 0, may be non-integer; `f64::INFINITY` gives the normal
 /// quantile). Returns NaN on invalid input, ±∞ at p = 0 and 1.
 pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
-    if !(0.0..=1.0).contains(&p) || dof.is_nan() || dof <= 0.0 {
+    if dof.is_nan() || dof <= 0.0 {
         return f64::NAN;
     }
-    if p == 0.0 {
-        return f64::NEG_INFINITY;
-    }
-    if p == 1.0 {
-        return f64::INFINITY;
-    }
-    if p < 0.5 {
-        return -student_t_quantile(1.0 - p, dof);
-    }
-    if p == 0.5 {
-        return 0.0;
+    if let Some(x) = symmetric_quantile_edges(p, |q| student_t_quantile(q, dof)) {
+        return x;
     }
     let z = normal_quantile(p);
     if dof.is_infinite() {
