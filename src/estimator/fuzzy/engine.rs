@@ -100,6 +100,20 @@ struct Table {
     /// CSR: rules of cell `c` are `rules[start[c]..start[c+1]]`.
     start: Vec<u32>,
     rules: Vec<u32>,
+    /// Where every cell holds at most one rule of one consequent (a learned
+    /// grid): that rule per cell, in one record, so a fired cell reads one
+    /// place in memory rather than five arrays (in the loop, between
+    /// passages, the tables fall out of the cache).
+    single: Option<Vec<CellRule>>,
+}
+
+/// The one rule of a cell: its weight and consequent; `present` is false for
+/// a cell without a rule.
+#[derive(Debug, Clone, Copy)]
+struct CellRule {
+    weight: f64,
+    cons: Cons,
+    present: bool,
 }
 
 /// A validated, compiled engine. Immutable; all per-call state is in `Scratch`.
@@ -202,7 +216,7 @@ impl Engine {
         let in_lin =
             def.inputs.iter().map(|v| v.terms.iter().map(Lin::of).collect::<Option<Vec<Lin>>>()).collect();
         let n_consequents = def.rules.iter().map(|r| r.consequent.len()).sum();
-        let weights = def.rules.iter().map(|r| r.weight).collect();
+        let weights: Vec<f64> = def.rules.iter().map(|r| r.weight).collect();
         let mut cons_start = vec![0u32];
         let mut cons = Vec::new();
         for r in &def.rules {
@@ -217,6 +231,10 @@ impl Engine {
                 });
             }
             cons_start.push(cons.len() as u32);
+        }
+        let mut table = table;
+        if let Some(t) = table.as_mut() {
+            t.single = single_rules(t, &weights, &cons_start, &cons);
         }
         Ok(Engine {
             def,
@@ -427,18 +445,33 @@ impl Engine {
         }
         let (a, b) = (self.cons_start[rule] as usize, self.cons_start[rule + 1] as usize);
         for c in &self.cons[a..b] {
-            if degree < c.fire_min {
-                continue;
+            Self::fire_consequent(c, degree, s);
+        }
+    }
+
+    /// [`Self::fire`] for a cell's single rule.
+    #[inline]
+    fn fire_single(c: &CellRule, antecedent: f64, s: &mut Scratch) {
+        let degree = c.weight * antecedent;
+        if degree.is_nan() || degree <= 0.0 {
+            return;
+        }
+        Self::fire_consequent(&c.cons, degree, s);
+    }
+
+    #[inline]
+    fn fire_consequent(c: &Cons, degree: f64, s: &mut Scratch) {
+        if degree < c.fire_min {
+            return;
+        }
+        if c.max {
+            let a = &mut s.alpha[c.slot as usize];
+            if *a == 0.0 {
+                s.touched.push(c.slot);
             }
-            if c.max {
-                let a = &mut s.alpha[c.slot as usize];
-                if *a == 0.0 {
-                    s.touched.push(c.slot);
-                }
-                *a = a.max(degree);
-            } else {
-                s.contrib.push((c.out, c.term, degree));
-            }
+            *a = a.max(degree);
+        } else {
+            s.contrib.push((c.out, c.term, degree));
         }
     }
 
@@ -470,10 +503,18 @@ impl Engine {
                 (s.pcell[level - 1] + t as usize * table.strides[level], conj.apply(s.pdeg[level - 1], m))
             };
             if level + 1 == n {
-                let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
-                s.rules_visited += (b - a) as u64;
-                for &r in &table.rules[a..b] {
-                    self.fire(r as usize, degree, s);
+                if let Some(single) = &table.single {
+                    let c = &single[cell];
+                    if c.present {
+                        s.rules_visited += 1;
+                        Self::fire_single(c, degree, s);
+                    }
+                } else {
+                    let (a, b) = (table.start[cell] as usize, table.start[cell + 1] as usize);
+                    s.rules_visited += (b - a) as u64;
+                    for &r in &table.rules[a..b] {
+                        self.fire(r as usize, degree, s);
+                    }
                 }
                 s.idx[level] += 1;
             } else {
@@ -663,7 +704,33 @@ fn build_table(def: &EngineDef) -> Option<Table> {
         rules[fill[c] as usize] = r as u32;
         fill[c] += 1;
     }
-    Some(Table { strides, start, rules })
+    Some(Table { strides, start, rules, single: None })
+}
+
+/// The consequent field of a [`CellRule`] without a rule (never read).
+const NO_CONSEQUENT: Cons = Cons { out: 0, term: 0, slot: 0, max: true, fire_min: 0.0 };
+
+/// [`Table::single`] of `table`, when every cell holds at most one rule and
+/// that rule one consequent.
+fn single_rules(table: &Table, weights: &[f64], cons_start: &[u32], cons: &[Cons]) -> Option<Vec<CellRule>> {
+    let cells = table.start.len() - 1;
+    let mut out = Vec::with_capacity(cells);
+    for c in 0..cells {
+        let rules = &table.rules[table.start[c] as usize..table.start[c + 1] as usize];
+        match rules {
+            [] => out.push(CellRule { weight: 0.0, cons: NO_CONSEQUENT, present: false }),
+            &[r] => {
+                let r = r as usize;
+                let (a, b) = (cons_start[r] as usize, cons_start[r + 1] as usize);
+                if b != a + 1 {
+                    return None;
+                }
+                out.push(CellRule { weight: weights[r], cons: cons[a], present: true });
+            }
+            _ => return None,
+        }
+    }
+    Some(out)
 }
 
 /// Mean wall-clock nanoseconds per inference of `engine` over `rows` (each
