@@ -43,8 +43,7 @@ fn peak_rss_mib() -> Option<f64> {
 
 /// 10 s of driving the car alone (no sensors) at the default 1 ms step: a
 /// 0.5 Hz steering sine at 80 km/h. Returns the wall time [s].
-pub fn vehicle_10s() -> Result<f64> {
-    let model = VehicleModel::load(&default_vehicle_path())?;
+pub fn vehicle_10s(model: &VehicleModel) -> Result<f64> {
     let mut err = None;
     let (t, _) = best_of(3, || {
         let mut car = Vehicle::new(model.clone(), 1e-3);
@@ -81,7 +80,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     );
     let mut vehicle_rtf = None;
     if want("vehicle") || want("run") {
-        let t = vehicle_10s()?;
+        let model = VehicleModel::load(&default_vehicle_path())?;
+        let t = vehicle_10s(&model)?;
         vehicle_rtf = Some(10.0 / t);
         println!(
             "vehicle alone, 10 s of driving at 1 ms: {:.1} ms wall, {:.0}× real time",
@@ -89,7 +89,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             10.0 / t
         );
         // rapier's fixed cost per step: a ceiling on any run at this step.
-        let model = VehicleModel::load(&default_vehicle_path())?;
         let (physics, _) = best_of(3, || crate::vehicle::bench_chassis_steps(&model, 10_000));
         println!(
             "  of which the rapier step of the chassis: {:.2} µs per step ({:.0} % of the vehicle; alone {:.0}× real time)",

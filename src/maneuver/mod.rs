@@ -246,12 +246,19 @@ impl ManeuverRun {
                         (deg.to_radians(), format!("fixed {deg} deg"))
                     }
                 };
-                if amplitude.to_degrees() <= swd::BOS_THRESHOLD_DEG {
+                // One check for every rule: a multiple of A is known only here.
+                let deg = amplitude.to_degrees();
+                if deg <= swd::BOS_THRESHOLD_DEG {
                     let field = match w.amplitude_rule {
                         AmplitudeRule::Multiple => "amplitude_multiple",
                         _ => "amplitude_deg",
                     };
-                    let why = format!("{} ({rule})", spec::below_bos(amplitude.to_degrees()));
+                    let why = format!(
+                        "the amplitude {}° is not above the {}° at which the steer starts (BOS): the FMVSS 126 \
+                         criteria are measured from there ({rule})",
+                        num((deg * 100.0).round() / 100.0),
+                        swd::BOS_THRESHOLD_DEG
+                    );
                     return Err(spec.field_err("swd", field, why));
                 }
                 let clamped = amplitude > vehicle.max_steer_sw;

@@ -6,21 +6,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::swd::BOS_THRESHOLD_DEG;
 use crate::error::{InputError, num};
 
 /// The entry speeds a run may have [km/h]: the maneuver file's default and
 /// the command line's override are held to the same range.
 pub const SPEED_RANGE_KMH: std::ops::RangeInclusive<f64> = 5.0..=250.0;
-
-/// Why a sine-with-dwell amplitude of `deg` cannot be scored.
-pub(crate) fn below_bos(deg: f64) -> String {
-    format!(
-        "the amplitude {}° is not above the {BOS_THRESHOLD_DEG}° at which the steer starts (BOS): \
-         the FMVSS 126 criteria are measured from there",
-        num((deg * 100.0).round() / 100.0)
-    )
-}
 
 /// What a maneuver file describes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
@@ -520,9 +510,6 @@ impl ManeuverSpec {
                 range("swd", "tail_s", w.tail_s, 2.0, 20.0)?;
                 if let Some(a) = w.amplitude_deg {
                     range("swd", "amplitude_deg", a, 1.0, 1080.0)?;
-                    if a <= BOS_THRESHOLD_DEG {
-                        return Err(self.err(t, "swd", "amplitude_deg", below_bos(a)));
-                    }
                 }
                 if let Some(a) = w.a_deg {
                     range("swd", "a_deg", a, 0.1, 360.0)?;
