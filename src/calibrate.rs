@@ -16,6 +16,7 @@ use crate::estimator::cascade::{
     block_stem, is_reported, offset_of, prepare,
 };
 use crate::estimator::fuzzy::EngineDef;
+use crate::estimator::grip::{GRIP_FILE, GripModel};
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::fit;
 use crate::metrics::ErrorAccumulator;
@@ -88,6 +89,11 @@ pub struct CalibrateArgs {
     /// estimator's own files as they are.
     #[arg(long)]
     pub trends_only: bool,
+    /// Only fit the grip model (the rig's peak force coefficient per load,
+    /// `grip.json`: the grip estimate and the validity flags) into each
+    /// axle's estimator folder, leaving the estimator's other files as they are.
+    #[arg(long, conflicts_with = "trends_only")]
+    pub grip_only: bool,
 }
 
 /// The rig CSV of the `axle` tire under `--rig path` (see [`CalibrateArgs::rig`]).
@@ -1103,7 +1109,13 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             }
         };
         let trends = FeatureTrends::fit(&rows)?;
+        let grip = GripModel::fit(&rows, |_| 1.0)?;
         let axle_dir = out.join(dir);
+        if a.grip_only {
+            grip.save(&axle_dir)?;
+            eprintln!("wrote {} ({})", axle_dir.join(GRIP_FILE).display(), grip.summary());
+            continue;
+        }
         if a.trends_only {
             crate::error::create_dir_all(&axle_dir)?;
             trends.save(&axle_dir)?;
@@ -1150,6 +1162,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         }
         Cascade::save(&axle_dir, &learned.manifest, &learned.defs)?;
         trends.save(&axle_dir)?;
+        grip.save(&axle_dir)?;
         crate::outln!(
             "# {} tire ({})\n",
             dir,
@@ -1218,6 +1231,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         }
         crate::outln!("\nPacejka-fit baseline (seed Eq. 9, as its Table 2):\n\n{}", fit.to_markdown())?;
         crate::outln!("Rig feature trends for `--protocol seed` ({TRENDS_FILE}): {}.\n", trends.summary())?;
+        crate::outln!("Grip model ({GRIP_FILE}): {}.\n", grip.summary())?;
         eprintln!("wrote {}", axle_dir.join(MANIFEST).display());
     }
     Ok(())

@@ -394,7 +394,8 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
             let w = node.wheel();
             node.set_signal_tap(tap);
             let baseline = s.cascade_for(w).and_then(|c| c.baseline);
-            let scorer = WheelScorer::new(w, s.settings.warmup, dt, after[w.index()], baseline);
+            let scorer = WheelScorer::new(w, s.settings.warmup, dt, after[w.index()], baseline)
+                .with_tire(car.tire(w).clone());
             ScoredWheel { node, scorer }
         })
         .collect();

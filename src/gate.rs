@@ -14,6 +14,7 @@
 //! speed_kmh = "30"            # optional: one speed (a Table 1 key)
 //! wheel = "L1"                # optional: one wheel
 //! alpha = 0.170               # any of alpha, fz, fx, fy
+//! grip = 0.1                  # optional: rms error of the grip estimate (friction utilization)
 //! ```
 //!
 //! A cell takes each quantity's limit from the most specific entry that
@@ -84,6 +85,7 @@ struct LimitToml {
     fz: Option<Spanned<f64>>,
     fx: Option<Spanned<f64>>,
     fy: Option<Spanned<f64>>,
+    grip: Option<Spanned<f64>>,
 }
 
 /// One entry: which cells, and per quantity (α, Fz, Fx, Fy) its limit.
@@ -92,6 +94,8 @@ pub struct Limit {
     pub speed_kmh: Option<String>,
     pub wheel: Option<Wheel>,
     pub limits: [Option<f64>; 4],
+    /// Limit on the grip estimate's rms error (the sweep's `grip` table).
+    pub grip: Option<f64>,
     /// 1-based line of the entry's `[[limit]]` (0 for built-in gates).
     pub line: usize,
 }
@@ -132,7 +136,13 @@ impl Gate {
             sensor_preset: None,
             protocol: None,
             fy_beats_pacejka: true,
-            limits: vec![Limit { speed_kmh: None, wheel: None, limits: GATES.map(Some), line: 0 }],
+            limits: vec![Limit {
+                speed_kmh: None,
+                wheel: None,
+                limits: GATES.map(Some),
+                grip: None,
+                line: 0,
+            }],
         }
     }
 
@@ -222,17 +232,37 @@ impl Gate {
                     cells[*q as usize] = Some(x);
                 }
             }
+            let grip = match &l.grip {
+                None => None,
+                Some(v) => {
+                    let x = *v.get_ref();
+                    if !(x.is_finite() && x > 0.0) {
+                        return Err(at(
+                            v.span().start,
+                            "grip",
+                            format!(
+                                "expected a limit > 0 on the grip estimate's rms error, found {}",
+                                crate::error::num(x)
+                            ),
+                        ));
+                    }
+                    Some(x)
+                }
+            };
             // The entry's line: its first key's.
-            let first =
-                [l.speed_kmh.as_ref().map(|s| s.span().start), l.wheel.as_ref().map(|w| w.span().start)]
-                    .into_iter()
-                    .chain(values.iter().map(|v| v.as_ref().map(|v| v.span().start)))
-                    .flatten()
-                    .min();
+            let first = [
+                l.speed_kmh.as_ref().map(|s| s.span().start),
+                l.wheel.as_ref().map(|w| w.span().start),
+                l.grip.as_ref().map(|g| g.span().start),
+            ]
+            .into_iter()
+            .chain(values.iter().map(|v| v.as_ref().map(|v| v.span().start)))
+            .flatten()
+            .min();
             let line = first.map_or(0, |o| line_of(text, o));
-            if cells.iter().all(Option::is_none) {
+            if cells.iter().all(Option::is_none) && grip.is_none() {
                 return Err(Error::Input(
-                    InputError::new(path, "a [[limit]] entry sets none of alpha, fz, fx, fy")
+                    InputError::new(path, "a [[limit]] entry sets none of alpha, fz, fx, fy, grip")
                         .at_line(line.max(1)),
                 ));
             }
@@ -246,11 +276,12 @@ impl Gate {
                     )
                 })?),
             };
-            let limit = Limit { speed_kmh, wheel, limits: cells, line };
+            let limit = Limit { speed_kmh, wheel, limits: cells, grip, line };
             if let Some(twin) = limits.iter().find(|o: &&Limit| {
                 o.speed_kmh == limit.speed_kmh
                     && o.wheel == limit.wheel
-                    && (0..4).any(|q| o.limits[q].is_some() && limit.limits[q].is_some())
+                    && ((0..4).any(|q| o.limits[q].is_some() && limit.limits[q].is_some())
+                        || (o.grip.is_some() && limit.grip.is_some()))
             }) {
                 return Err(Error::Input(
                     InputError::new(
@@ -284,7 +315,16 @@ impl Gate {
             .and_then(|l| l.limits[q as usize])
     }
 
-    /// Every gate on `report`'s Table 1. Refuses (exit 2) a report of
+    /// The grip limit of one cell (None: not gated).
+    pub fn grip_limit(&self, speed: &str, wheel: Wheel) -> Option<f64> {
+        self.limits
+            .iter()
+            .filter(|l| l.covers(speed, wheel) && l.grip.is_some())
+            .max_by_key(|l| l.specificity())
+            .and_then(|l| l.grip)
+    }
+
+    /// Every gate on `report`'s Table 1 (and its grip table). Refuses (exit 2) a report of
     /// another sensor preset or protocol than the file names.
     pub fn check(&self, report: &SweepReport) -> Result<Vec<GateResult>> {
         if let Some(p) = &self.sensor_preset
@@ -308,6 +348,23 @@ impl Gate {
         let mut out = Vec::new();
         for (speed, wheels) in &report.table1 {
             for w in Wheel::ALL {
+                if let Some(limit) = self.grip_limit(speed, w) {
+                    let value = report
+                        .grip
+                        .get(speed)
+                        .and_then(|t| t.get(w.name()))
+                        .and_then(|c| c.get("rms"))
+                        .copied()
+                        .unwrap_or(f64::NAN);
+                    out.push(GateResult {
+                        speed_kmh: speed.clone(),
+                        wheel: w.name().into(),
+                        quantity: "grip".into(),
+                        value,
+                        limit,
+                        passed: value <= limit,
+                    });
+                }
                 let Some(cells) = wheels.get(w.name()) else { continue };
                 for q in Quantity::ALL {
                     if let Some(limit) = self.limit(speed, w, q) {
@@ -391,6 +448,10 @@ mod tests {
         }
         let twice = parse("[[limit]]\nfx = 0.1\n[[limit]]\nfx = 0.2\n").unwrap_err().to_string();
         assert!(twice.contains("g.toml:4") && twice.contains("line 2"), "{twice}");
+        let grip = parse("[[limit]]\ngrip = 0\n").unwrap_err().to_string();
+        assert!(grip.contains("g.toml:2") && grip.contains("grip"), "{grip}");
+        let g = parse("[[limit]]\ngrip = 0.1\n[[limit]]\nwheel = \"L1\"\ngrip = 0.2\n").unwrap();
+        assert_eq!((g.grip_limit("80", Wheel::L1), g.grip_limit("80", Wheel::R1)), (Some(0.2), Some(0.1)));
         let empty = parse("[[limit]]\nspeed_kmh = \"30\"\n").unwrap_err().to_string();
         assert!(empty.contains("g.toml:2") && empty.contains("none of"), "{empty}");
     }

@@ -8,10 +8,12 @@
 //! given; the estimator never sees it.
 
 use crate::estimator::baseline::PacejkaFit;
+use crate::estimator::validity::SlipRegion;
 use crate::metrics::ErrorAccumulator;
 use crate::node::TireNode;
+use crate::tire::{MagicFormula, SlipInput};
 use crate::types::{Estimate, Features, Quantity, TireState, Wheel};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Per wheel and quantity: the held estimate and the now-cast against the
 /// 1 kHz truth, and each estimate against the truth at its own instant (the
@@ -29,6 +31,39 @@ pub struct WheelScores {
     /// Passages the extractor closed, and those with a quality flag set.
     pub passages: u64,
     pub flagged_passages: u64,
+    /// [`Self::passage`] over the estimates that say they are valid
+    /// ([`crate::estimator::validity`]).
+    pub passage_valid: [ErrorAccumulator; 4],
+    /// The grip estimate and the validity flags at the estimates' instants.
+    pub grip: GripScores,
+}
+
+/// One wheel's grip estimate against the truth's friction utilization
+/// ([`truth_utilization`]) and how its validity flags fared, at the
+/// estimates' instants after the warm-up.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct GripScores {
+    pub utilization: ErrorAccumulator,
+    /// Estimates scored, and those that said valid.
+    pub scored: u64,
+    pub valid: u64,
+    /// Scored estimates whose truth ran past the lateral force peak
+    /// ([`past_lateral_peak`]; counted when the scorer knows the car's tire),
+    /// those of them flagged at or past the peak, and those not flagged valid.
+    pub past_peak: u64,
+    pub past_peak_flagged: u64,
+    pub past_peak_not_valid: u64,
+}
+
+impl GripScores {
+    pub fn merge(&mut self, o: &GripScores) {
+        self.utilization.merge(&o.utilization);
+        self.scored += o.scored;
+        self.valid += o.valid;
+        self.past_peak += o.past_peak;
+        self.past_peak_flagged += o.past_peak_flagged;
+        self.past_peak_not_valid += o.past_peak_not_valid;
+    }
 }
 
 impl WheelScores {
@@ -63,6 +98,8 @@ pub struct WheelScorer {
     warmup: f64,
     history: TruthHistory,
     baseline: Option<PacejkaFit>,
+    /// The car's tire on its road, for the past-peak truth.
+    tire: Option<MagicFormula>,
     pub scores: WheelScores,
 }
 
@@ -74,8 +111,16 @@ impl WheelScorer {
             warmup,
             history: TruthHistory::new(dt, first),
             baseline,
+            tire: None,
             scores: WheelScores::default(),
         }
+    }
+
+    /// Also counts the estimates whose truth ran past the force peak of
+    /// `tire` (the car's Magic Formula for this wheel, road friction included).
+    pub fn with_tire(mut self, tire: MagicFormula) -> Self {
+        self.tire = Some(tire);
+        self
     }
 
     /// The truth at the end of a step (before that step's passages).
@@ -100,8 +145,23 @@ impl WheelScorer {
             && let Some(truth) = &truth
         {
             // Each quantity at the passages that bring it news.
+            let valid = e.validity.valid();
             for q in Quantity::ALL.into_iter().filter(|&q| e.fresh[q as usize]) {
                 self.scores.passage[q as usize].push(q.of_state(truth), q.of_estimate(e));
+                if valid {
+                    self.scores.passage_valid[q as usize].push(q.of_state(truth), q.of_estimate(e));
+                }
+            }
+            let g = &mut self.scores.grip;
+            g.utilization.push(truth_utilization(truth), e.grip);
+            g.scored += 1;
+            g.valid += u64::from(valid);
+            if let Some(tire) = &self.tire
+                && past_lateral_peak(tire, self.wheel, truth)
+            {
+                g.past_peak += 1;
+                g.past_peak_flagged += u64::from(e.validity.region == SlipRegion::Peak);
+                g.past_peak_not_valid += u64::from(!valid);
             }
             if let Some(b) = &self.baseline
                 && e.fresh[Quantity::Fy as usize]
@@ -171,6 +231,44 @@ impl ScoredWheel {
         }
         self.scorer.step(after.t, after, self.node.held(), self.node.nowcast_at(after.t));
     }
+}
+
+/// The friction utilization the car knows of a tire: each force over the
+/// friction the tire has in its direction at this load on this road (the
+/// Magic Formula's µx = Dx/Fz and µy = Dy/Fz, road friction included),
+/// combined on the friction ellipse: √((Fx/µx)² + (Fy/µy)²) / Fz. NaN
+/// without a load or the friction coefficients.
+pub fn truth_utilization(s: &TireState) -> f64 {
+    if !(s.fz > 0.0 && s.mu_x > 0.0 && s.mu_y > 0.0) {
+        return f64::NAN;
+    }
+    (s.fx / s.mu_x).hypot(s.fy / s.mu_y) / s.fz
+}
+
+/// Slip-angle step [rad] of the past-peak test (0.1°).
+const PEAK_TEST_STEP: f64 = 0.1 * std::f64::consts::PI / 180.0;
+
+/// Whether a tire runs past its lateral force peak: its |Fy| falls as |α|
+/// grows, at the truth's load, slip ratio, camber, speed and pressure
+/// (`tire`: the car's Magic Formula for `wheel`, road friction included).
+pub fn past_lateral_peak(tire: &MagicFormula, wheel: Wheel, s: &TireState) -> bool {
+    if !(s.fz > 0.0) || s.alpha.abs() < 10.0 * PEAK_TEST_STEP {
+        return false;
+    }
+    let mirrored = !wheel.is_left();
+    let fy = |alpha: f64| {
+        let input = SlipInput {
+            fz: s.fz,
+            kappa: s.kappa,
+            alpha,
+            gamma: s.gamma,
+            vx: s.vx,
+            pressure: s.pressure,
+            omega: s.omega,
+        };
+        tire.eval(&input, mirrored).fy.abs()
+    };
+    fy(s.alpha + PEAK_TEST_STEP * s.alpha.signum()) < fy(s.alpha)
 }
 
 /// The baseline was fitted on the rig tire (unmirrored); a right-side tire

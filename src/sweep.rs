@@ -8,6 +8,7 @@ use crate::error::{Error, InputError, Result};
 use crate::metrics::ErrorAccumulator;
 use crate::node::Protocol;
 use crate::scenario::{Scenario, maneuver_path};
+use crate::scoring::GripScores;
 use crate::types::{Quantity, Wheel};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -93,6 +94,12 @@ pub struct WheelScoresRecord {
     pub baseline_fy_passage: ErrorAccumulator,
     pub baseline_fy_held: ErrorAccumulator,
     pub estimates: u64,
+    /// `passage` over the estimates that said valid.
+    #[serde(default)]
+    pub passage_valid: [ErrorAccumulator; 4],
+    /// The grip estimate and the validity flags.
+    #[serde(default)]
+    pub grip: GripScores,
 }
 
 pub fn record_of(index: usize, r: &RunResult) -> RunRecord {
@@ -113,6 +120,8 @@ pub fn record_of(index: usize, r: &RunResult) -> RunRecord {
                     baseline_fy_passage: s.baseline_fy_passage,
                     baseline_fy_held: s.baseline_fy,
                     estimates: s.estimates,
+                    passage_valid: s.passage_valid,
+                    grip: s.grip,
                 }
             })
             .collect(),
@@ -143,6 +152,17 @@ pub struct SweepReport {
     pub table1_nowcast: Table,
     /// `table3[speed][wheel]{fuzzy, pacejka}`.
     pub table3: Table,
+    /// Table 1 over the estimates that said valid (inside the calibration,
+    /// below the force peak).
+    #[serde(default)]
+    pub table1_valid: Table,
+    /// `grip[speed][wheel]{rms, e, truth_mean, estimates}`: the grip estimate
+    /// against the truth's friction utilization ([`grip_cells`]).
+    #[serde(default)]
+    pub grip: Table,
+    /// `validity[speed][wheel]{valid_share, past_peak, …}` ([`validity_cells`]).
+    #[serde(default)]
+    pub validity: Table,
     pub gates: Vec<GateResult>,
     pub gates_passed: bool,
     /// What the sweep was asked to run (`merge` checks its parts against it).
@@ -212,6 +232,63 @@ struct SpeedCell {
     held: [[ErrorAccumulator; 4]; 4],
     nowcast: [[ErrorAccumulator; 4]; 4],
     baseline_fy: [ErrorAccumulator; 4],
+    passage_valid: [[ErrorAccumulator; 4]; 4],
+    grip: [GripScores; 4],
+}
+
+/// The cells with a finite value (a cell without samples is left out, so
+/// that the JSON holds numbers only).
+fn finite_cells(
+    mut cells: BTreeMap<String, BTreeMap<String, f64>>,
+) -> BTreeMap<String, BTreeMap<String, f64>> {
+    cells.values_mut().for_each(|c| c.retain(|_, v| v.is_finite()));
+    cells
+}
+
+/// `grip[speed][wheel]` of one speed's wheels: the rms and normalized error
+/// of the grip estimate against the truth's utilization, the truth's mean
+/// and the number of estimates scored (a wheel without any has no cell keys).
+pub fn grip_cells(g: &[GripScores; 4]) -> BTreeMap<String, BTreeMap<String, f64>> {
+    Wheel::ALL
+        .iter()
+        .map(|w| {
+            let u = &g[w.index()].utilization;
+            let mut cells = BTreeMap::new();
+            if u.n > 0 {
+                cells.insert("rms".to_string(), u.rmse());
+                cells.insert("truth_mean".to_string(), u.mean());
+                cells.insert("estimates".to_string(), u.n as f64);
+                if u.normalized_error().is_finite() {
+                    cells.insert("e".to_string(), u.normalized_error());
+                }
+            }
+            (w.name().to_string(), cells)
+        })
+        .collect()
+}
+
+/// `validity[speed][wheel]` of one speed's wheels: the share of scored
+/// estimates that said valid, the number whose truth ran past the force
+/// peak, and of those the shares flagged at or past the peak and not valid
+/// (keys left out where there is nothing to count).
+pub fn validity_cells(g: &[GripScores; 4]) -> BTreeMap<String, BTreeMap<String, f64>> {
+    Wheel::ALL
+        .iter()
+        .map(|w| {
+            let s = &g[w.index()];
+            let mut cells = BTreeMap::new();
+            if s.scored > 0 {
+                cells.insert("valid_share".to_string(), s.valid as f64 / s.scored as f64);
+                cells.insert("past_peak".to_string(), s.past_peak as f64);
+            }
+            if s.past_peak > 0 {
+                let share = |n: u64| n as f64 / s.past_peak as f64;
+                cells.insert("past_peak_flagged".to_string(), share(s.past_peak_flagged));
+                cells.insert("past_peak_not_valid".to_string(), share(s.past_peak_not_valid));
+            }
+            (w.name().to_string(), cells)
+        })
+        .collect()
 }
 
 /// Table 1 layout `[wheel][quantity]` of one speed's accumulators: the
@@ -255,6 +332,16 @@ pub struct Table1Set {
     pub table1_held_rms: Table,
     pub table1_nowcast: Table,
     pub table1_nowcast_rms: Table,
+    /// Table 1 over the estimates that said valid.
+    #[serde(default)]
+    pub table1_valid: Table,
+    #[serde(default)]
+    pub table1_valid_rms: Table,
+    /// The grip estimate ([`grip_cells`]) and the validity flags ([`validity_cells`]).
+    #[serde(default)]
+    pub grip: Table,
+    #[serde(default)]
+    pub validity: Table,
 }
 
 impl Table1Set {
@@ -265,6 +352,8 @@ impl Table1Set {
             std::array::from_fn(|w| *f(&scores[w]))
         };
         let (passage, held, nowcast) = (grid(|s| &s.passage), grid(|s| &s.held), grid(|s| &s.nowcast));
+        let valid = grid(|s| &s.passage_valid);
+        let grip: [GripScores; 4] = std::array::from_fn(|w| scores[w].grip);
         let one = |cells| BTreeMap::from([(key.clone(), cells)]);
         Table1Set {
             table1: one(cells_of(&passage)),
@@ -273,6 +362,10 @@ impl Table1Set {
             table1_held_rms: one(cells_with(&held, rms_physical)),
             table1_nowcast: one(cells_of(&nowcast)),
             table1_nowcast_rms: one(cells_with(&nowcast, rms_physical)),
+            table1_valid: one(finite_cells(cells_of(&valid))),
+            table1_valid_rms: one(finite_cells(cells_with(&valid, rms_physical))),
+            grip: one(grip_cells(&grip)),
+            validity: one(validity_cells(&grip)),
         }
     }
 
@@ -295,6 +388,12 @@ impl Table1Set {
                 false,
             ),
             ("Now-cast against the 1 kHz truth", &self.table1_nowcast, &self.table1_nowcast_rms, false),
+            (
+                "Where the estimator says valid (inside its calibration, below the force peak)",
+                &self.table1_valid,
+                &self.table1_valid_rms,
+                false,
+            ),
         ] {
             let _ = writeln!(s, "{title}:\n");
             let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
@@ -303,8 +402,11 @@ impl Table1Set {
                 for w in Wheel::ALL {
                     let mut row = format!("| {speed} | {} |", w.name());
                     for q in Quantity::ALL {
-                        let e = wheels[w.name()][q.name()];
-                        let r = rms[speed][w.name()][q.name()];
+                        let at = |t: &BTreeMap<String, BTreeMap<String, f64>>| {
+                            t.get(w.name()).and_then(|c| c.get(q.name())).copied().unwrap_or(f64::NAN)
+                        };
+                        let e = at(wheels);
+                        let r = rms.get(speed).map_or(f64::NAN, at);
                         let phys = match (r.is_finite(), q) {
                             (false, _) => String::new(),
                             (true, Quantity::Alpha) => format!(" ({r:.3}°)"),
@@ -321,8 +423,47 @@ impl Table1Set {
             }
             s.push('\n');
         }
+        s.push_str(&grip_markdown(&self.grip, &self.validity));
         s
     }
+}
+
+/// The grip estimate's errors and the validity flags, one row per speed and wheel.
+pub fn grip_markdown(grip: &Table, validity: &Table) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Grip estimate (friction utilization) against the truth's, and the validity flags; past peak: \
+         estimates whose truth ran past the lateral force peak, flagged: of those, the share the estimator \
+         flagged at or past the peak:\n"
+    );
+    let _ =
+        writeln!(s, "| km/h | tire | grip rms | grip E | truth mean | valid share | past peak | flagged |");
+    let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|---:|---:|");
+    for (speed, wheels) in grip {
+        for w in Wheel::ALL {
+            let get = |t: &Table, k: &str| {
+                t.get(speed).and_then(|c| c.get(w.name())).and_then(|c| c.get(k)).copied().unwrap_or(f64::NAN)
+            };
+            if !wheels.contains_key(w.name()) {
+                continue;
+            }
+            let past = get(validity, "past_peak");
+            let _ = writeln!(
+                s,
+                "| {speed} | {} | {} | {} | {} | {} | {} | {} |",
+                w.name(),
+                cell(get(grip, "rms")),
+                cell(get(grip, "e")),
+                cell(get(grip, "truth_mean")),
+                cell(get(validity, "valid_share")),
+                if past.is_finite() { format!("{past:.0}") } else { "–".into() },
+                cell(get(validity, "past_peak_flagged"))
+            );
+        }
+    }
+    s.push('\n');
+    s
 }
 
 /// Builds the tables from run records (also used to merge shards).
@@ -337,14 +478,17 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
                 e.passage[w][q].merge(&s.passage[q]);
                 e.held[w][q].merge(&s.held[q]);
                 e.nowcast[w][q].merge(&s.nowcast[q]);
+                e.passage_valid[w][q].merge(&s.passage_valid[q]);
             }
             e.baseline_fy[w].merge(&s.baseline_fy_passage);
+            e.grip[w].merge(&s.grip);
         }
     }
     let mut table1 = BTreeMap::new();
     let mut table1_held = BTreeMap::new();
     let mut table1_nowcast = BTreeMap::new();
     let mut table3 = BTreeMap::new();
+    let (mut table1_valid, mut grip, mut validity) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
     let mut gates = Vec::new();
     for (key, cell) in &per_speed {
         let t1 = cells_of(&cell.passage);
@@ -382,6 +526,9 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
         table1_held.insert(key.clone(), cells_of(&cell.held));
         table1_nowcast.insert(key.clone(), cells_of(&cell.nowcast));
         table3.insert(key.clone(), t3);
+        table1_valid.insert(key.clone(), finite_cells(cells_of(&cell.passage_valid)));
+        grip.insert(key.clone(), grip_cells(&cell.grip));
+        validity.insert(key.clone(), validity_cells(&cell.grip));
     }
     let gates_passed = !gates.is_empty() && gates.iter().all(|g| g.passed);
     SweepReport {
@@ -393,6 +540,9 @@ pub fn report(seed: u64, sensor_preset: &str, mut runs: Vec<RunRecord>) -> Sweep
         table1_held,
         table1_nowcast,
         table3,
+        table1_valid,
+        grip,
+        validity,
         gates,
         gates_passed,
         plan: None,
@@ -595,6 +745,18 @@ pub fn to_markdown(r: &SweepReport) -> String {
         let _ = writeln!(s, "\n{title}:\n");
         s.push_str(&plain_table1_markdown(table));
     }
+    if !r.table1_valid.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nWhere the estimator says valid (inside its calibration, below the force peak; every estimate \
+             counts in Table 1 above):\n"
+        );
+        s.push_str(&plain_table1_markdown(&r.table1_valid));
+    }
+    if !r.grip.is_empty() {
+        let _ = writeln!(s, "\n## Grip estimate and validity\n");
+        s.push_str(&grip_markdown(&r.grip, &r.validity));
+    }
     let _ = writeln!(s, "\n## Table 3 — Fy normalized error: fuzzy vs. Pacejka fit (ours / seed)\n");
     let _ = writeln!(s, "The Pacejka fit (seed Eq. 9, fitted to the rig data) is fed the true α and Fz.\n");
     s.push_str(&table3_markdown(r));
@@ -658,15 +820,16 @@ fn plain_table1_markdown(table: &Table) -> String {
     let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
     for (speed, wheels) in table {
         for w in Wheel::ALL {
-            let cells = &wheels[w.name()];
+            // A cell without samples has no key (Table 1 where valid).
+            let get = |q: &str| wheels.get(w.name()).and_then(|c| c.get(q)).copied().unwrap_or(f64::NAN);
             let _ = writeln!(
                 s,
                 "| {speed} | {} | {} | {} | {} | {} |",
                 w.name(),
-                cell(cells["alpha"]),
-                cell(cells["fz"]),
-                cell(cells["fx"]),
-                cell(cells["fy"])
+                cell(get("alpha")),
+                cell(get("fz")),
+                cell(get("fx")),
+                cell(get("fy"))
             );
         }
     }

@@ -257,6 +257,12 @@ pub struct Estimate {
     /// fed only by dead gauges repeats old readings, and instant scoring
     /// skips it.
     pub fresh: [bool; 4],
+    /// Estimated friction utilization of the tire (NaN without a grip
+    /// model, [`crate::estimator::grip`]).
+    pub grip: f64,
+    /// Whether the tire was inside what the estimator was learned on, and
+    /// where on its force–slip curve ([`crate::estimator::validity`]).
+    pub validity: crate::estimator::validity::Validity,
 }
 
 /// The four estimated / true quantities, in the order of the seed's Table 1.

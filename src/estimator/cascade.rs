@@ -520,6 +520,8 @@ pub struct Cascade {
     depends: [[bool; Feature::COUNT]; 4],
     pub manifest: Manifest,
     pub baseline: Option<PacejkaFit>,
+    /// The folder's grip model (`grip.json`), when it has one.
+    pub grip: Option<super::grip::GripModel>,
 }
 
 impl Cascade {
@@ -567,7 +569,7 @@ impl Cascade {
             depends[b.def.output as usize] = d;
         }
         let baseline = manifest.baseline;
-        Ok(Cascade { blocks, depends, manifest, baseline })
+        Ok(Cascade { blocks, depends, manifest, baseline, grip: None })
     }
 
     pub fn load(dir: &Path) -> Result<Cascade> {
@@ -603,7 +605,8 @@ impl Cascade {
             .zip(defs)
             .map(|(b, def)| Engine::new(def).map_err(|e| InputError::new(dir.join(&b.file), e.0)))
             .collect::<Result<Vec<_>, _>>()?;
-        Cascade::from_engines(manifest, engines)
+        let grip = super::grip::GripModel::load(dir)?;
+        Ok(Cascade { grip, ..Cascade::from_engines(manifest, engines)? })
     }
 
     /// Writes the `.fis` blocks and the manifest (each file atomically).
@@ -1043,6 +1046,7 @@ impl WheelEstimator {
         }
         quality.insert(flagged);
         let sign = if self.wheel.is_left() { 1.0 } else { -1.0 };
+        let (grip, validity) = super::validity::assess(&self.cascade, &e, quality);
         Some(Estimate {
             t: instant,
             wheel: self.wheel,
@@ -1052,6 +1056,8 @@ impl WheelEstimator {
             fy: sign * e[Quantity::Fy as usize],
             quality,
             fresh: self.cascade.depends.map(|d| d.iter().zip(&live).any(|(&d, &l)| d && l)),
+            grip,
+            validity,
         })
     }
 }

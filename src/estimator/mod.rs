@@ -7,5 +7,7 @@ pub mod baseline;
 pub mod cascade;
 pub mod cli;
 pub mod fuzzy;
+pub mod grip;
 pub mod learn;
 pub mod nowcast;
+pub mod validity;

@@ -93,6 +93,8 @@ mod tests {
             fy: -v,
             quality: Quality::OK,
             fresh: [true; 4],
+            grip: f64::NAN,
+            validity: Default::default(),
         }
     }
 

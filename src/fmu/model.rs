@@ -270,6 +270,9 @@ impl Model {
             RealOutput::Est(q) => quantity(node.held().copied(), q),
             RealOutput::Now(q) => quantity(node.nowcast_at(self.sensor_time), q),
             RealOutput::Feature(f) => self.features[k][f.index()],
+            RealOutput::EstGrip => {
+                node.held().map_or(0.0, |e| if e.grip.is_finite() { e.grip } else { -1.0 })
+            }
         }
     }
 
@@ -304,6 +307,10 @@ impl Model {
                     IntegerOutput::EstFresh => node
                         .held()
                         .map_or(0, |e| e.fresh.iter().enumerate().map(|(q, &f)| i32::from(f) << q).sum()),
+                    IntegerOutput::EstValid => node.held().map_or(0, |e| i32::from(e.validity.valid())),
+                    IntegerOutput::EstRegion => {
+                        node.held().map_or(0, |e| i32::from(e.validity.region.code()))
+                    }
                 },
             },
         })

@@ -58,7 +58,7 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")).into())
 }
 
-/// The estimator files of one preset: each axle's manifest and the blocks it names.
+/// The estimator files of one preset: each axle's manifest, the blocks it names and its grip model.
 fn estimator_files(dir: &Path, into: &Path, files: &mut Vec<(String, Vec<u8>)>) -> Result<()> {
     for axle in AXLE_DIRS {
         let manifest_path = dir.join(axle).join(MANIFEST);
@@ -71,6 +71,11 @@ fn estimator_files(dir: &Path, into: &Path, files: &mut Vec<(String, Vec<u8>)>) 
             files.push((zip_path(&target.join(&b.file)), read_bytes(&dir.join(axle).join(&b.file))?));
         }
         files.push((zip_path(&target.join(MANIFEST)), text));
+        // The grip model, where the folder has one (the FMU's grip and validity outputs).
+        let grip = dir.join(axle).join(crate::estimator::grip::GRIP_FILE);
+        if grip.is_file() {
+            files.push((zip_path(&target.join(crate::estimator::grip::GRIP_FILE)), read_bytes(&grip)?));
+        }
     }
     Ok(())
 }

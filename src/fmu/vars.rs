@@ -98,6 +98,8 @@ pub enum RealOutput {
     Est(usize),
     Now(usize),
     Feature(Feature),
+    /// The held estimate's friction utilization.
+    EstGrip,
 }
 
 const QUANTITIES: [(&str, Option<&str>); 4] =
@@ -109,6 +111,7 @@ impl RealOutput {
         v.extend((0..4).map(RealOutput::Est));
         v.extend((0..4).map(RealOutput::Now));
         v.extend(Feature::ALL.map(RealOutput::Feature));
+        v.push(RealOutput::EstGrip);
         v
     }
     fn index(self) -> u32 {
@@ -117,6 +120,7 @@ impl RealOutput {
             RealOutput::Est(q) => 1 + q as u32,
             RealOutput::Now(q) => 5 + q as u32,
             RealOutput::Feature(f) => 9 + f.index() as u32,
+            RealOutput::EstGrip => 17,
         }
     }
     fn from_index(i: u32) -> Option<RealOutput> {
@@ -125,6 +129,7 @@ impl RealOutput {
             1..=4 => RealOutput::Est(i as usize - 1),
             5..=8 => RealOutput::Now(i as usize - 5),
             9..=16 => RealOutput::Feature(Feature::ALL[i as usize - 9]),
+            17 => RealOutput::EstGrip,
             _ => return None,
         })
     }
@@ -134,6 +139,7 @@ impl RealOutput {
             RealOutput::Est(q) => format!("est.{}", QUANTITIES[q].0),
             RealOutput::Now(q) => format!("now.{}", QUANTITIES[q].0),
             RealOutput::Feature(f) => format!("feature.{}", f.name()),
+            RealOutput::EstGrip => "est.grip".into(),
         }
     }
     pub fn unit(self) -> Option<&'static str> {
@@ -141,6 +147,7 @@ impl RealOutput {
             RealOutput::EstT => Some("s"),
             RealOutput::Est(q) | RealOutput::Now(q) => QUANTITIES[q].1,
             RealOutput::Feature(_) => Some("ue"),
+            RealOutput::EstGrip => None,
         }
     }
     pub fn description(self) -> String {
@@ -155,6 +162,9 @@ impl RealOutput {
             RealOutput::Feature(f) => {
                 format!("feature {} of the newest passage that gave it (0 before)", f.name())
             }
+            RealOutput::EstGrip => "friction utilization of the held estimate, |F|/(mu_ref Fz) with the rig's \
+                                    friction (0 before the first estimate, -1 without a grip model; docs/fmu.md)"
+                .into(),
         }
     }
 }
@@ -167,15 +177,19 @@ pub enum IntegerOutput {
     PassageQuality,
     EstQuality,
     EstFresh,
+    EstValid,
+    EstRegion,
 }
 
 impl IntegerOutput {
-    pub const ALL: [IntegerOutput; 5] = [
+    pub const ALL: [IntegerOutput; 7] = [
         IntegerOutput::Estimates,
         IntegerOutput::Passages,
         IntegerOutput::PassageQuality,
         IntegerOutput::EstQuality,
         IntegerOutput::EstFresh,
+        IntegerOutput::EstValid,
+        IntegerOutput::EstRegion,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -184,6 +198,8 @@ impl IntegerOutput {
             IntegerOutput::PassageQuality => "quality",
             IntegerOutput::EstQuality => "est.quality",
             IntegerOutput::EstFresh => "est.fresh",
+            IntegerOutput::EstValid => "est.valid",
+            IntegerOutput::EstRegion => "est.region",
         }
     }
     pub fn description(self) -> &'static str {
@@ -194,6 +210,12 @@ impl IntegerOutput {
             IntegerOutput::EstQuality => "quality flags of the held estimate (bit set, docs/fmu.md)",
             IntegerOutput::EstFresh => {
                 "which quantities of the held estimate bring news: bit 0 alpha, 1 Fz, 2 Fx, 3 Fy (docs/fmu.md)"
+            }
+            IntegerOutput::EstValid => {
+                "1: the held estimate is inside the estimator's calibration and below the force peak (docs/fmu.md)"
+            }
+            IntegerOutput::EstRegion => {
+                "slip region of the held estimate: 0 unknown, 1 below, 2 near, 3 at or past the force peak"
             }
         }
     }

@@ -2,7 +2,8 @@
 //! state, driver inputs, and per wheel the full `TireState`, the held
 //! estimate and the now-cast), `features.csv` (one row per passage) and `estimates.csv` (one
 //! row per estimate: its instant, when it was released, the estimate and the
-//! truth at its instant). Written to temp files
+//! truth at its instant, the grip estimate and the truth's utilization, the
+//! validity: `inside` 0/1 and `region` unknown/below/near/peak). Written to temp files
 //! and renamed when the run ends, so a failed run leaves no partial file.
 //!
 //! Numbers are written in Rust's shortest round-trip form (`{}` of an f64:
@@ -154,7 +155,7 @@ impl CsvRecorder {
                 let _ = write!(eh, ",{side}_{}", q.name());
             }
         }
-        eh.push_str(",fresh");
+        eh.push_str(",fresh,est_grip,true_grip,inside,region");
         writeln!(estimates, "{eh}")?;
         Ok(CsvRecorder {
             dir: dir.to_path_buf(),
@@ -318,6 +319,15 @@ impl StepObserver for CsvRecorder {
             }
         }
         let _ = write!(l, ",{}", fresh_mask(&e.fresh));
+        let true_grip = truth.map_or(f64::NAN, crate::scoring::truth_utilization);
+        for v in [e.grip, true_grip] {
+            if v.is_finite() {
+                let _ = write!(l, ",{v}");
+            } else {
+                l.push(',');
+            }
+        }
+        let _ = write!(l, ",{},{}", u8::from(e.validity.inside), e.validity.region.name());
         l.push('\n');
         if self.error.is_none()
             && let Err(err) = self.estimates.write_all(l.as_bytes())

@@ -9,7 +9,8 @@
 //!   `world/trajectory` (+ `/tail`);
 //! - `tires/{wheel}/{alpha,fz,fx,fy}/{truth,estimate,nowcast}` (each estimate
 //!   at the instant it describes), `tires/{wheel}/features/{name}` (offsets at
-//!   theirs), `tires/{wheel}/strain/{gauge}` (`--log-strain` only),
+//!   theirs), `tires/{wheel}/grip/{truth,estimate,valid,region}` (friction
+//!   utilization and the estimate's validity), `tires/{wheel}/strain/{gauge}` (`--log-strain` only),
 //!   `car/{speed,yaw_rate,ay,steer}`;
 //! - `verdicts` (text log: summary, verdict, or the error that stopped the run).
 //!
@@ -46,6 +47,15 @@ const CHASE_FOV_Y_DEG: f64 = 55.0;
 const CHASE_CAMERA_ENTITY: &str = "world/car/chase_camera";
 const QUANTITIES: [(&str, &str, &str); 4] =
     [("alpha", "α", "deg"), ("fz", "Fz", "N"), ("fx", "Fx", "N"), ("fy", "Fy", "N")];
+/// The grip series of a wheel, under `tires/{wheel}/grip/`: the truth's and
+/// the estimate's friction utilization, and the estimate's validity (1 valid)
+/// and slip region (0 unknown, 1 below, 2 near, 3 at or past the force peak).
+const GRIP_SERIES: [(&str, &str); 4] = [
+    ("truth", "utilization truth"),
+    ("estimate", "utilization estimate"),
+    ("valid", "valid (1) or not (0)"),
+    ("region", "slip region (1 below, 2 near, 3 peak)"),
+];
 const CAR_SERIES: [(&str, &str); 4] = [
     ("speed", "speed [km/h]"),
     ("yaw_rate", "yaw rate [deg/s]"),
@@ -171,6 +181,8 @@ pub struct RerunRecorder {
     truth: [[Series; 4]; 4],
     estimate: [[Series; 4]; 4],
     nowcast: [[Series; 4]; 4],
+    /// Per wheel, [`GRIP_SERIES`].
+    grip: [[Series; 4]; 4],
     car: [Series; 4],
     features: [[Series; Feature::COUNT]; 4],
     strain: [Vec<Series>; 4],
@@ -243,6 +255,7 @@ impl RerunRecorder {
             truth: Default::default(),
             estimate: Default::default(),
             nowcast: Default::default(),
+            grip: Default::default(),
             car: Default::default(),
             features: Default::default(),
             strain: Default::default(),
@@ -376,6 +389,21 @@ impl RerunRecorder {
                     )?;
                 }
             }
+            for (i, (name, label)) in GRIP_SERIES.iter().enumerate() {
+                let color = if i == 0 { TRUTH_COLOR } else { ESTIMATE_COLOR };
+                let mode = if i == 0 {
+                    rerun::components::InterpolationMode::Linear
+                } else {
+                    rerun::components::InterpolationMode::StepAfter
+                };
+                rec.log_static(
+                    format!("tires/{w}/grip/{name}").as_str(),
+                    &rerun::SeriesLines::new()
+                        .with_names([format!("{w} {label}")])
+                        .with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])])
+                        .with_interpolation_mode(mode),
+                )?;
+            }
             for f in Feature::ALL {
                 rec.log_static(
                     format!("tires/{w}/features/{}", f.name()).as_str(),
@@ -441,6 +469,9 @@ impl RerunRecorder {
                 scalars(&format!("tires/{w}/{q}/truth"), &mut self.truth[k][i])?;
                 scalars(&format!("tires/{w}/{q}/estimate"), &mut self.estimate[k][i])?;
                 scalars(&format!("tires/{w}/{q}/nowcast"), &mut self.nowcast[k][i])?;
+            }
+            for (i, (name, _)) in GRIP_SERIES.iter().enumerate() {
+                scalars(&format!("tires/{w}/grip/{name}"), &mut self.grip[k][i])?;
             }
             for f in Feature::ALL {
                 scalars(&format!("tires/{w}/features/{}", f.name()), &mut self.features[k][f.index()])?;
@@ -613,6 +644,10 @@ impl StepObserver for RerunRecorder {
             for (i, v) in [s.alpha.to_degrees(), s.fz, s.fx, s.fy].into_iter().enumerate() {
                 self.truth[k][i].push(t, v);
             }
+            let truth_grip = crate::scoring::truth_utilization(s);
+            if truth_grip.is_finite() {
+                self.grip[k][0].push(t, truth_grip);
+            }
             // Only new estimates (the viewer holds them: StepAfter), each at
             // the instant it describes, where it is scored against the truth
             // (it was released up to a station gap later).
@@ -623,6 +658,11 @@ impl StepObserver for RerunRecorder {
                 for (i, v) in [e.alpha.to_degrees(), e.fz, e.fx, e.fy].into_iter().enumerate() {
                     self.estimate[k][i].push(e.t, v);
                 }
+                if e.grip.is_finite() {
+                    self.grip[k][1].push(e.t, e.grip);
+                }
+                self.grip[k][2].push(e.t, f64::from(u8::from(e.validity.valid())));
+                self.grip[k][3].push(e.t, f64::from(e.validity.region.code()));
             }
         }
         for (i, v) in [car.vx * 3.6, car.yaw_rate.to_degrees(), car.ay, car.steer_sw.to_degrees()]
@@ -791,8 +831,10 @@ fn send_blueprint(rec: &RecordingStream, log_strain: bool) -> std::result::Resul
         )
         .with_grid_columns(2);
         let features = series(format!("{w} features [µε]"), format!("/tires/{w}/features"));
-        Vertical::new([quantities.into(), features])
-            .with_row_shares([3.0, 1.0])
+        let grip =
+            series(format!("{w} grip (friction utilization) and validity"), format!("/tires/{w}/grip"));
+        Vertical::new([quantities.into(), features, grip])
+            .with_row_shares([3.0, 1.0, 1.0])
             .with_name(w.to_string())
             .into()
     }));

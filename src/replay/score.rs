@@ -10,7 +10,10 @@
 //! estimator released it \[s], default `t`) and `fresh` (the bit mask of the
 //! quantities that bring news, α, Fz, Fx, Fy = bits 0–3, as `estimates.csv`
 //! writes it; default all). An empty cell is a quantity without news: the
-//! previous value is held, and the passage scoring skips it. Other columns
+//! previous value is held, and the passage scoring skips it. Optional
+//! `est_grip` (the estimated friction utilization), `inside` (0 or 1) and
+//! `region` (unknown, below, near, peak) are the estimator's own validity
+//! (docs/formats.md); without them no estimate counts as valid. Other columns
 //! are ignored, so `itire run --out`'s own `estimates.csv` scores as it is.
 
 use super::columns::ColumnMap;
@@ -18,6 +21,7 @@ use super::series::{CsvReader, Need, Row, Series, column_index, parse_number};
 use crate::cosim::WheelScores;
 use crate::error::{Error, InputError, Result, num};
 use crate::estimator::nowcast::Nowcast;
+use crate::estimator::validity::{SlipRegion, Validity};
 use crate::record::csv::fresh_of_mask;
 use crate::scenario::CosimSettings;
 use crate::scoring::WheelScorer;
@@ -75,6 +79,7 @@ pub fn read_estimates(path: &Path) -> Result<[Vec<Released>; 4]> {
             .into());
     }
     let (ireleased, ifresh) = (find("released"), find("fresh"));
+    let (igrip, iinside, iregion) = (find("est_grip"), find("inside"), find("region"));
     let mut out: [Vec<Released>; 4] = Default::default();
     while r.next_table_row(&mut row, header.len())? {
         let wheel = Wheel::from_name(row.cell(iw))
@@ -138,6 +143,22 @@ pub fn read_estimates(path: &Path) -> Result<[Vec<Released>; 4]> {
                 }
             };
         }
+        let grip = match igrip.map(|i| row.cell(i)) {
+            None | Some("") => f64::NAN,
+            Some(cell) => parse_number(&r, "est_grip", cell, "utilization, 1 = the friction limit")?,
+        };
+        let inside = match iinside.map(|i| row.cell(i)) {
+            None | Some("") => false,
+            Some("0") => false,
+            Some("1") => true,
+            Some(other) => return Err(r.error("inside", format!("`{other}`: expected 0 or 1")).into()),
+        };
+        let region = match iregion.map(|i| row.cell(i)) {
+            None | Some("") => SlipRegion::Unknown,
+            Some(name) => SlipRegion::from_name(name).ok_or_else(|| {
+                r.error("region", format!("`{name}`: expected unknown, below, near or peak"))
+            })?,
+        };
         let estimate = Estimate {
             t,
             wheel,
@@ -147,6 +168,8 @@ pub fn read_estimates(path: &Path) -> Result<[Vec<Released>; 4]> {
             fy: values[3],
             quality: Quality::OK,
             fresh,
+            grip,
+            validity: Validity { inside, region },
         };
         list.push(Released { released, estimate });
     }

@@ -80,6 +80,8 @@ fn fmu_estimates(path: &Path) -> Vec<Released> {
                     fy: f(r, "fy"),
                     quality: Quality(f(r, "quality") as u16),
                     fresh: std::array::from_fn(|q| (fresh >> q) & 1 == 1),
+                    grip: f64::NAN,
+                    validity: Default::default(),
                 },
                 count_step: f(r, "released") as u32,
             }
