@@ -617,13 +617,16 @@ fn solve_smooth(
 }
 
 /// Whether a rig condition's lateral force is below `max` of the largest
-/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
+/// |Fy| the rig saw at that load, speed and surface (the tire is not near its peak).
 fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
     let c = &row.condition;
     let peak = all
         .iter()
         .filter(|r| {
-            r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa
+            r.condition.fz == c.fz
+                && r.condition.speed_kmh == c.speed_kmh
+                && r.condition.kappa == c.kappa
+                && r.condition.friction == c.friction
         })
         .map(|r| r.fy.abs())
         .fold(0.0, f64::max);
@@ -886,6 +889,7 @@ pub fn span_check(
                     alpha_deg,
                     kappa,
                     gamma_deg: 0.0,
+                    friction: rig::REFERENCE_SURFACE,
                 });
             }
         }
@@ -973,6 +977,7 @@ fn fz_table_conditions(pressure_bar: f64) -> Vec<RigCondition> {
                 alpha_deg: 0.0,
                 kappa: 0.0,
                 gamma_deg: 0.0,
+                friction: rig::REFERENCE_SURFACE,
             });
         }
     }
