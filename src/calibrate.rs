@@ -1114,7 +1114,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             }
         };
         let trends = FeatureTrends::fit(&rows)?;
-        let grip = GripModel::fit(&rows, |_| 1.0)?;
+        let grip = GripModel::fit(&rows)?;
         let axle_dir = out.join(dir);
         if a.grip_only {
             grip.save(&axle_dir)?;

@@ -27,8 +27,20 @@ fn json_of(out: &Output) -> Value {
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
-const TABLES: [&str; 6] =
-    ["table1", "table1_rms", "table1_held", "table1_held_rms", "table1_nowcast", "table1_nowcast_rms"];
+/// The run's tables (the grip estimate and validity flags too: dry DLC at
+/// 80 km/h has no estimate past the force peak, which only the run counts).
+const TABLES: [&str; 10] = [
+    "table1",
+    "table1_rms",
+    "table1_held",
+    "table1_held_rms",
+    "table1_nowcast",
+    "table1_nowcast_rms",
+    "table1_valid",
+    "table1_valid_rms",
+    "grip",
+    "validity",
+];
 const WHEELS: [&str; 4] = ["L1", "R1", "L2", "R2"];
 const QUANTITIES: [&str; 4] = ["alpha", "fz", "fx", "fy"];
 

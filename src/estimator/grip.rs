@@ -7,9 +7,9 @@
 //!             linear between the rig's load levels, flat beyond them
 //! ```
 //!
-//! `µ_ref` comes from the rig rows at the rig's reference surface (its
-//! highest road friction): one peak per load level over every speed, slip
-//! and slip ratio the rig ran. The model is written as plain data
+//! `µ_ref` comes from the rig rows on the rig's reference surface (road
+//! friction 1, the surface the tire file was fitted on): one peak per load
+//! level over every speed, slip and slip ratio the rig ran there. The model is written as plain data
 //! (`grip.json`, [`GRIP_FILE`]) beside the cascade's blocks; it sees the
 //! cascade's estimates only, never the truth.
 //!
@@ -21,7 +21,7 @@
 //! road of friction µ the true utilization is û · µ_ref/µ.
 
 use crate::error::{InputError, Result, write_atomic};
-use crate::rig::RigRow;
+use crate::rig::{REFERENCE_SURFACE, RigRow};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -63,10 +63,16 @@ const FORMULA: &str = "u = sqrt(fx^2 + fy^2) / (mu_ref(fz) * fz), mu_ref linear 
                        at or past the force peak (u >= past_peak)";
 
 impl GripModel {
-    /// The peak coefficient per load level of the rig rows at their highest
-    /// road friction (`friction` of each row, 1 when the rows have none).
-    pub fn fit(rows: &[RigRow], friction: impl Fn(&RigRow) -> f64) -> Result<GripModel> {
-        let reference = rows.iter().map(&friction).filter(|f| f.is_finite()).fold(f64::NAN, f64::max);
+    /// The peak coefficient per load level of the rig rows on the reference
+    /// surface ([`REFERENCE_SURFACE`]; the highest friction the rows have
+    /// when none ran on it).
+    pub fn fit(rows: &[RigRow]) -> Result<GripModel> {
+        let friction = |r: &RigRow| r.condition.friction;
+        let reference = if rows.iter().any(|r| friction(r) == REFERENCE_SURFACE) {
+            REFERENCE_SURFACE
+        } else {
+            rows.iter().map(friction).filter(|f| f.is_finite()).fold(f64::NAN, f64::max)
+        };
         let mut levels: Vec<(f64, f64)> = Vec::new();
         for r in rows.iter().filter(|r| friction(r) == reference && r.condition.fz > MIN_LOAD) {
             let c = r.fx.hypot(r.fy) / r.condition.fz;

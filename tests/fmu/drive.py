@@ -10,7 +10,8 @@ steps every N-th of them from t = 0.
 Writes one row per new estimate of a wheel (its counter grew): the host time
 the sensors reached, the wheel, the estimate's own instant and values, its
 quality and fresh bits, and by how much the counter grew (more than 1: a
-step released several estimates and only the newest is an output).
+step released several estimates and only the newest is an output), and
+its grip estimate (a column after fy) and validity (valid 0/1, slip region 0-3).
 """
 
 import argparse
@@ -62,8 +63,8 @@ def main():
         rows = [(float(r[col["t"]]), [float(r[i]) for i in cols]) for r in reader]
     in_vrs = [vr[f"{w}.{name}"] for w in WHEELS for name in inputs]
     count_vrs = [vr[f"{w}.estimates"] for w in WHEELS]
-    est_names = ["est.t", "est.alpha", "est.Fz", "est.Fx", "est.Fy"]
-    int_names = ["est.quality", "est.fresh"]
+    est_names = ["est.t", "est.alpha", "est.Fz", "est.Fx", "est.Fy", "est.grip"]
+    int_names = ["est.quality", "est.fresh", "est.valid", "est.region"]
 
     unzipped = extract(a.fmu)
     fmu = FMU2Slave(
@@ -91,15 +92,19 @@ def main():
         for k, w in enumerate(WHEELS):
             if new[k] != counts[k]:
                 est = fmu.getReal([vr[f"{w}.{n}"] for n in est_names])
-                q, fresh = fmu.getInteger([vr[f"{w}.{n}"] for n in int_names])
-                out.append([repr(t), w] + [repr(x) for x in est] + [q, fresh, new[k] - counts[k]])
+                q, fresh, valid, region = fmu.getInteger([vr[f"{w}.{n}"] for n in int_names])
+                out.append(
+                    [repr(t), w] + [repr(x) for x in est] + [q, fresh, new[k] - counts[k], valid, region]
+                )
                 counts[k] = new[k]
     fmu.terminate()
     fmu.freeInstance()
 
     with open(a.out, "w", newline="") as f:
         wr = csv.writer(f)
-        wr.writerow(["host_t", "wheel", "t", "alpha", "fz", "fx", "fy", "quality", "fresh", "released"])
+        wr.writerow(
+            ["host_t", "wheel", "t", "alpha", "fz", "fx", "fy", "grip", "quality", "fresh", "released", "valid", "region"]
+        )
         wr.writerows(out)
     print(f"{len(points)} steps, {len(out)} estimates", file=sys.stderr)
 

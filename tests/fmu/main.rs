@@ -1,11 +1,13 @@
 //! The FMU (`itire fmu`) under the real importer: fmpy 0.3.32 from
 //! `.ci/run`'s `.venv-tools`. `fmpy validate` finds no problems; a recorded
 //! DLC at 80 km/h fed through the FMU at the run's 1 ms step gives the run's
-//! estimates at the same instants, bit for bit, and its Table 1; 2 and 5 ms
+//! estimates at the same instants, bit for bit (with their grip estimate and
+//! validity: `est.grip`, `est.valid`, `est.region`), and its Table 1; 2 and 5 ms
 //! host steps are scored; the C API holds up against misuse
 //! (`abi_checks.py`). Skips loudly when the venv is absent locally; fails in CI.
 
 use itire::cosim::{self, RunOptions};
+use itire::estimator::validity::SlipRegion;
 use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
 use itire::scoring::WheelScorer;
 use itire::types::{Estimate, Quality, Quantity, TireState, Wheel};
@@ -61,6 +63,9 @@ struct Released {
     host_t: f64,
     estimate: Estimate,
     count_step: u32,
+    /// The FMU's `est.valid` and `est.region`.
+    valid: bool,
+    region: u8,
 }
 
 fn fmu_estimates(path: &Path) -> Vec<Released> {
@@ -80,10 +85,12 @@ fn fmu_estimates(path: &Path) -> Vec<Released> {
                     fy: f(r, "fy"),
                     quality: Quality(f(r, "quality") as u16),
                     fresh: std::array::from_fn(|q| (fresh >> q) & 1 == 1),
-                    grip: f64::NAN,
+                    grip: f(r, "grip"),
                     validity: Default::default(),
                 },
                 count_step: f(r, "released") as u32,
+                valid: f(r, "valid") == 1.0,
+                region: f(r, "region") as u8,
             }
         })
         .collect()
@@ -206,15 +213,28 @@ fn fmpy_validates_and_reproduces_the_run() {
             (w, g("t"), [g("est_alpha"), g("est_fz"), g("est_fx"), g("est_fy")])
         })
         .collect();
+    // The run's grip estimate and validity, as estimates.csv gives them.
+    let validity: Vec<(f64, bool, u8)> = rows
+        .iter()
+        .map(|r| {
+            let region = SlipRegion::from_name(&r[h["region"]]).unwrap();
+            let valid = r[h["inside"]] == "1" && region == SlipRegion::Below;
+            (r[h["est_grip"]].parse().unwrap(), valid, region.code())
+        })
+        .collect();
+    assert!(validity.iter().all(|v| (0.0..1.2).contains(&v.0)), "a grip estimate out of range");
+    assert!(validity.iter().any(|v| v.1), "no estimate said valid");
     assert!(expected.len() > 1000, "the run released {} estimates", expected.len());
     let truth = truth(&run.join("timeseries.csv"));
     let warmup = scenario.settings.warmup;
     for name in ["1ms", "1ms-spin"] {
         let got = fmu_estimates(&dir.join(format!("{name}.csv")));
         assert_eq!(got.len(), expected.len(), "{name}: estimate count");
-        for (g, (w, t, v)) in got.iter().zip(&expected) {
+        for ((g, (w, t, v)), (grip, valid, region)) in got.iter().zip(&expected).zip(&validity) {
             let e = &g.estimate;
             assert_eq!((e.wheel, e.t), (*w, *t), "{name}: estimate instant");
+            assert!((e.grip - grip).abs() <= 1e-9 * grip.abs(), "{name}: {w} grip at t = {t}: run {grip}, FMU {}", e.grip);
+            assert_eq!((g.valid, g.region), (*valid, *region), "{name}: {w} validity at t = {t}");
             for (q, x) in Quantity::ALL.iter().zip(v) {
                 let y = q.of_estimate(e);
                 assert!(

@@ -249,6 +249,12 @@ fn python_sdk_reads_back_the_layout_the_recording_opens_with() {
         let origin = format!("/tires/{w}/features");
         view(&parts[1], "TimeSeries", &origin);
         assert!(r.scalars.keys().any(|e| e.starts_with(&format!("{origin}/"))), "no features under {origin}");
+        // The grip estimate against the truth's utilization, with the validity flags.
+        let origin = format!("/tires/{w}/grip");
+        view(&parts[2], "TimeSeries", &origin);
+        for kind in ["truth", "estimate", "valid", "region"] {
+            assert!(!r.values(&format!("{origin}/{kind}")).is_empty(), "{origin}/{kind} has no samples");
+        }
     }
 }
 

@@ -46,6 +46,9 @@ fn rrd_layout_and_values_match_the_csv() {
             expected.push(format!("/tires/{w}/{q}/nowcast"));
         }
         expected.push(format!("/tires/{w}/features/eps_x"));
+        for g in ["truth", "estimate", "valid", "region"] {
+            expected.push(format!("/tires/{w}/grip/{g}"));
+        }
     }
     for c in ["speed", "yaw_rate", "ay", "steer"] {
         expected.push(format!("/car/{c}"));
