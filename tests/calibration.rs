@@ -36,8 +36,9 @@ fn recalibrating_gives_the_committed_files_bit_for_bit() {
         let b = files_in(&out.join(axle));
         assert_eq!(
             a.len(),
-            9,
-            "{axle}: seven blocks (Fz, Fy and α twice each, Fx), a manifest and the rig's feature trends"
+            10,
+            "{axle}: seven blocks (Fz, Fy and α twice each, Fx), a manifest, the rig's feature trends and the \
+             grip model"
         );
         assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
         for ((name, x), (_, y)) in a.iter().zip(&b) {

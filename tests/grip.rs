@@ -6,7 +6,7 @@ use itire::estimator::validity::SlipRegion;
 use itire::gate::Gate;
 use itire::node::Protocol;
 use itire::sweep::{self, SweepReport, SweepSpec};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -18,62 +18,29 @@ fn scratch(tag: &str) -> PathBuf {
     d
 }
 
-/// The built-in car on a road of friction `friction` (a vehicle file in
-/// `dir` that names the shipped tires and estimator by absolute path).
-fn car_on(friction: f64, dir: &Path) -> PathBuf {
-    let vehicles = root().join("vehicles");
-    let text = std::fs::read_to_string(vehicles.join("f3.toml")).unwrap();
-    let mut out = String::new();
-    for line in text.lines() {
-        let key = line.split('=').next().unwrap_or("").trim();
-        let line = match key {
-            "front_file" | "rear_file" | "dir" => {
-                let value = line.split('"').nth(1).unwrap();
-                format!("{key} = \"{}\"", vehicles.join(value).display())
-            }
-            "friction_scale" => format!("friction_scale = {friction}"),
-            _ => line.to_string(),
-        };
-        out.push_str(&line);
-        out.push('\n');
-    }
-    let path = dir.join(format!("f3-mu{friction}.toml"));
-    std::fs::write(&path, out).unwrap();
-    path
-}
-
-/// The shipped SWD with its amplitude at `multiple` × the SIS's A (6.5 in FMVSS 126).
-fn swd_at(multiple: f64, dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("maneuvers/swd.toml")).unwrap();
-    assert!(text.contains("amplitude_multiple = 6.5"));
-    let text = text
-        .replace("amplitude_multiple = 6.5", &format!("amplitude_multiple = {multiple}"))
-        .replace("name = \"swd\"", &format!("name = \"swd-x{multiple}\""));
-    let path = dir.join(format!("swd-x{multiple}.toml"));
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-fn sweep(maneuver: &Path, speed: f64, vehicle: PathBuf) -> SweepReport {
+/// A sweep of one maneuver at one speed with the built-in car on a road of
+/// `friction` (1: dry), the SWD's amplitude at `swd` × the SIS's A if given.
+fn sweep(maneuver: &str, speed: f64, friction: f64, swd: Option<f64>) -> SweepReport {
     let spec = SweepSpec {
-        maneuvers: vec![maneuver.display().to_string()],
+        maneuvers: vec![maneuver.to_string()],
         speeds_kmh: vec![speed],
-        vehicle,
+        vehicle: root().join("vehicles/f3.toml"),
         seed: 1,
         sensor_preset: None,
         shard: None,
         trace_every: None,
         protocol: Protocol::Realistic,
+        road_friction: Some(friction),
+        swd_amplitude: swd,
     };
     sweep::run(&spec, 2, false).unwrap().report
 }
 
 #[test]
 fn estimates_past_the_force_peak_say_so() {
-    // A sine with dwell at twice the standard's amplitude takes the front
-    // tires to 11° of slip, past their force peak (7° at their load).
-    let dir = scratch("peak");
-    let r = sweep(&swd_at(13.0, &dir), 80.0, root().join("vehicles/f3.toml"));
+    // A sine with dwell at twice the standard's amplitude (13 A instead of
+    // 6.5 A) takes the front tires to 11° of slip, past their force peak.
+    let r = sweep("swd", 80.0, 1.0, Some(13.0));
     for w in ["L1", "R1"] {
         let v = &r.validity["80"][w];
         assert!(v["past_peak"] >= 20.0, "{w}: only {} estimates past the peak", v["past_peak"]);
@@ -89,10 +56,8 @@ fn estimates_past_the_force_peak_say_so() {
 #[test]
 fn the_grip_gate_holds_on_the_swd_at_80_on_a_dry_and_a_damp_road() {
     let gate = Gate::load(&root().join("gates/grip-modern.toml")).unwrap();
-    let dir = scratch("gate");
-    let swd = root().join("maneuvers/swd.toml");
     for friction in [1.0, 0.8] {
-        let r = sweep(&swd, 80.0, car_on(friction, &dir));
+        let r = sweep("swd", 80.0, friction, None);
         let results = gate.check(&r).unwrap();
         let grip: Vec<_> = results.iter().filter(|g| g.quantity == "grip").collect();
         assert_eq!(grip.len(), 4, "friction {friction}: one grip gate per wheel");
@@ -136,4 +101,34 @@ fn estimates_csv_carries_the_grip_estimate_and_validity() {
     assert_eq!(inside_count, n, "{inside_count} of {n} inside");
     let rms = (sq / n as f64).sqrt();
     assert!(rms < 0.05, "grip rms {rms} on the dry DLC at 80 km/h");
+}
+
+#[test]
+fn a_broken_grip_model_is_refused_naming_file_and_field() {
+    let builtin = root().join("vehicles/f3/estimator/front");
+    for (tag, edit, field) in [
+        ("loads", r#""loads": [700.0"#, "loads"),
+        ("peak", r#""peak": [-1.0"#, "peak"),
+        ("format", r#""format": "itire-grip-0""#, "format"),
+    ] {
+        let dir = scratch(&format!("broken-{tag}"));
+        for f in std::fs::read_dir(&builtin).unwrap() {
+            let f = f.unwrap().path();
+            std::fs::copy(&f, dir.join(f.file_name().unwrap())).unwrap();
+        }
+        let text = std::fs::read_to_string(dir.join("grip.json")).unwrap();
+        let key = edit.split(':').next().unwrap();
+        let at = text.find(key).unwrap();
+        let end = at + text[at..].find(if tag == "format" { ",\n" } else { "," }).unwrap();
+        let broken = format!("{}{edit}{}", &text[..at], &text[end..]);
+        std::fs::write(dir.join("grip.json"), broken).unwrap();
+        let e = match itire::estimator::cascade::Cascade::load(&dir) {
+            Ok(_) => panic!("{tag}: a broken grip.json was accepted"),
+            Err(e) => e,
+        };
+        let m = e.to_string();
+        assert_eq!(e.exit_code(), 2, "{tag}: {m}");
+        assert!(m.contains("grip.json") && m.contains(field), "{tag}: {m}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
