@@ -252,7 +252,7 @@ const PEAK_TEST_STEP: f64 = 0.1 * std::f64::consts::PI / 180.0;
 /// grows, at the truth's load, slip ratio, camber, speed and pressure
 /// (`tire`: the car's Magic Formula for `wheel`, road friction included).
 pub fn past_lateral_peak(tire: &MagicFormula, wheel: Wheel, s: &TireState) -> bool {
-    if !(s.fz > 0.0) || s.alpha.abs() < 10.0 * PEAK_TEST_STEP {
+    if s.fz.is_nan() || s.fz <= 0.0 || s.alpha.abs() < 10.0 * PEAK_TEST_STEP {
         return false;
     }
     let mirrored = !wheel.is_left();

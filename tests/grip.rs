@@ -44,7 +44,11 @@ fn estimates_past_the_force_peak_say_so() {
     for w in ["L1", "R1"] {
         let v = &r.validity["80"][w];
         assert!(v["past_peak"] >= 20.0, "{w}: only {} estimates past the peak", v["past_peak"]);
-        assert!(v["past_peak_flagged"] >= 0.95, "{w}: {} of those flagged at the peak", v["past_peak_flagged"]);
+        assert!(
+            v["past_peak_flagged"] >= 0.95,
+            "{w}: {} of those flagged at the peak",
+            v["past_peak_flagged"]
+        );
         assert_eq!(v["past_peak_not_valid"], 1.0, "{w}: an estimate past the peak said valid");
         assert!(v["valid_share"] < 0.9, "{w}: {} valid in a maneuver at the limit", v["valid_share"]);
     }
@@ -80,7 +84,8 @@ fn estimates_csv_carries_the_grip_estimate_and_validity() {
     let text = std::fs::read_to_string(dir.join("estimates.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} column"));
+    let col =
+        |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} column"));
     let (est, truth, inside, region) = (col("est_grip"), col("true_grip"), col("inside"), col("region"));
     let (mut n, mut sq, mut regions, mut inside_count) = (0usize, 0.0, [0usize; 4], 0usize);
     for line in lines {

@@ -233,7 +233,11 @@ fn fmpy_validates_and_reproduces_the_run() {
         for ((g, (w, t, v)), (grip, valid, region)) in got.iter().zip(&expected).zip(&validity) {
             let e = &g.estimate;
             assert_eq!((e.wheel, e.t), (*w, *t), "{name}: estimate instant");
-            assert!((e.grip - grip).abs() <= 1e-9 * grip.abs(), "{name}: {w} grip at t = {t}: run {grip}, FMU {}", e.grip);
+            assert!(
+                (e.grip - grip).abs() <= 1e-9 * grip.abs(),
+                "{name}: {w} grip at t = {t}: run {grip}, FMU {}",
+                e.grip
+            );
             assert_eq!((g.valid, g.region), (*valid, *region), "{name}: {w} validity at t = {t}");
             for (q, x) in Quantity::ALL.iter().zip(v) {
                 let y = q.of_estimate(e);
