@@ -1,10 +1,9 @@
-//! Student-t and normal quantiles used for the Pacejka-fit confidence bounds.
+//! The Student-t quantile of the Pacejka-fit confidence bounds, against
+//! table values and statrs's distribution function.
 
 mod baseline {
-    use itire::estimator::baseline::stats::{
-        ln_gamma, normal_sf, reg_inc_beta, reg_upper_gamma, student_t_sf,
-    };
-    use itire::estimator::baseline::{normal_quantile, student_t_quantile};
+    use itire::estimator::baseline::student_t_quantile;
+    use statrs::distribution::{ContinuousCDF, StudentsT};
 
     fn close(got: f64, want: f64, tol: f64) {
         assert!((got - want).abs() <= tol, "got {got}, want {want} (tol {tol})");
@@ -66,30 +65,8 @@ mod baseline {
         for nu in [1.5, 4.0, 17.0, 250.0, 5000.0] {
             for p in [0.55, 0.8, 0.975, 0.999] {
                 let t = student_t_quantile(p, nu);
-                close(1.0 - student_t_sf(t, nu), p, 1e-12);
+                close(StudentsT::new(0.0, 1.0, nu).unwrap().cdf(t), p, 1e-12);
             }
         }
-    }
-
-    #[test]
-    fn normal_quantile_values() {
-        close(normal_quantile(0.975), 1.959963985, 1e-9);
-        close(normal_quantile(0.995), 2.575829304, 1e-9);
-        close(normal_quantile(0.841344746), 1.0, 1e-8);
-        close(normal_quantile(1e-10), -6.361340902, 1e-7);
-        close(normal_sf(1.959963985), 0.025, 1e-10);
-    }
-
-    #[test]
-    fn special_functions() {
-        close(ln_gamma(0.5), std::f64::consts::PI.sqrt().ln(), 1e-14);
-        close(ln_gamma(10.0), 362880.0_f64.ln(), 1e-12);
-        close(ln_gamma(1.0), 0.0, 1e-14);
-        // I_x(1, 1) = x; I_x(a, 1) = x^a.
-        close(reg_inc_beta(0.3, 1.0, 1.0), 0.3, 1e-14);
-        close(reg_inc_beta(0.7, 2.5, 1.0), 0.7_f64.powf(2.5), 1e-13);
-        close(reg_upper_gamma(1.0, 2.0), (-2.0_f64).exp(), 1e-14);
-        assert!(reg_inc_beta(1.5, 1.0, 1.0).is_nan());
-        assert!(ln_gamma(-1.0).is_nan());
     }
 }

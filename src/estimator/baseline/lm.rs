@@ -14,6 +14,15 @@
 //! (`‖D^{1/2}h‖ ≤ xtol·(‖D^{1/2}x‖ + xtol)`), a small relative cost reduction
 //! (actual and predicted reductions both `≤ ftol·SSE`), the iteration cap, or
 //! a damping overflow (no acceptable step can be found).
+//!
+//! Why not the `levenberg-marquardt` crate (MINPACK's LMDER on nalgebra):
+//! measured on `itire calibrate`'s rig fits, it reaches the same minimum
+//! (SSE equal within 1e-14), but the coefficients move by up to 2e-7
+//! (relative) and the sweep's Pacejka cells by up to 1.5e-8, so the committed
+//! estimator files would change; and its newest release (0.15) builds on
+//! nalgebra 0.34 while this crate is on 0.35, which adds a second nalgebra,
+//! simba, wide and safe_arch (5 crates, ~31 s of a clean build). Worth
+//! revisiting once it moves to our nalgebra.
 
 use super::FitError;
 use nalgebra::{DMatrix, DVector};

@@ -14,7 +14,8 @@
 //! * [`lm`]: a general Levenberg–Marquardt least-squares solver (Marquardt
 //!   scaling, Nielsen's damping update, analytic or central-difference
 //!   Jacobian) and the linearised parameter covariance;
-//! * [`stats`]: the Student-t / normal quantiles used for confidence bounds;
+//! * [`stats`]: the Student-t quantile of the confidence bounds (on statrs's
+//!   distribution functions);
 //! * [`PacejkaFit`] (the Eq. 9 model), [`fit`] (deterministic multi-start fit)
 //!   and [`FitReport`] (coefficients with confidence bounds and the goodness of
 //!   fit figures of the seed's Table 2, as MATLAB's curve-fitting toolbox
@@ -39,7 +40,7 @@
 use serde::{Deserialize, Serialize};
 
 pub use lm::{LeastSquaresProblem, LmOptions, LmSolution, Termination, levenberg_marquardt};
-pub use stats::{normal_quantile, student_t_quantile};
+pub use stats::student_t_quantile;
 
 /// Why a fit (or a least-squares solve) could not be carried out.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
