@@ -9,6 +9,7 @@ use crate::scenario::{AXLE_DIRS, Scenario, default_vehicle_path, maneuver_path};
 use crate::sweep::{self, SweepSpec};
 use crate::types::Feature;
 use crate::vehicle::{Controls, Vehicle, VehicleModel};
+use crate::vehicle_file::VehicleFile;
 use std::time::Instant;
 
 #[derive(Debug, clap::Args)]
@@ -142,7 +143,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     ))?;
     let mut vehicle_rtf = None;
     if want("vehicle") || want("run") {
-        let model = VehicleModel::load(&default_vehicle_path())?;
+        let model = VehicleFile::load(&default_vehicle_path())?.vehicle;
         let t = vehicle_10s(&model)?;
         vehicle_rtf = Some(10.0 / t);
         rep.figure("vehicle_rtf", 10.0 / t);
@@ -177,7 +178,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         ))?;
     }
     if want("fuzzy") {
-        let estimator = VehicleModel::load(&default_vehicle_path())?.base_dir.join("f3/estimator");
+        let estimator = VehicleFile::load(&default_vehicle_path())?.vehicle.base_dir.join("f3/estimator");
         // What a run pays at start-up for the estimator: both axles' manifests
         // and blocks read, parsed and compiled.
         let (load, bytes) = best_of(a.repeat, || -> Result<u64> {

@@ -294,6 +294,50 @@ pub fn input_text(path: &Path, bytes: Vec<u8>) -> Result<String, InputError> {
     }
 }
 
+/// The 1-based line of a field given by its dotted path as the checks name it
+/// (`sensor.layout.gauges[1].angle_deg`): tables, arrays of tables and dotted
+/// keys are followed; when the field itself is not written (a default), the
+/// line of the nearest enclosing table or key that is.
+pub fn line_of_field(text: &str, path: &str) -> Option<usize> {
+    let mut target = path;
+    loop {
+        let mut table = String::new();
+        let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+        for (i, raw) in text.lines().enumerate() {
+            let line = raw.split('#').next().unwrap_or("").trim();
+            let dotted =
+                |k: &str| k.split('.').map(|p| p.trim().trim_matches('"')).collect::<Vec<_>>().join(".");
+            if let Some(name) = line.strip_prefix("[[").and_then(|l| l.strip_suffix("]]")) {
+                let name = dotted(name);
+                let n = seen.entry(name.clone()).or_insert(0);
+                table = format!("{name}[{n}]");
+                *n += 1;
+            } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                table = dotted(name);
+            } else if let Some((key, _)) = line.split_once('=') {
+                let key = dotted(key);
+                if table.is_empty() && key == target || format!("{table}.{key}") == target {
+                    return Some(i + 1);
+                }
+                continue;
+            } else {
+                continue;
+            }
+            if table == target {
+                return Some(i + 1);
+            }
+        }
+        // Not written: the enclosing table or key.
+        let cut = target.rfind(['.', '['])?;
+        target = &target[..cut];
+    }
+}
+
+/// The 1-based line where `key = ...` first appears.
+pub fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    text.lines().position(|l| l.split_once('=').is_some_and(|(k, _)| k.trim() == key)).map(|i| i + 1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -47,6 +47,7 @@ pub mod tire;
 pub mod trends;
 pub mod types;
 pub mod vehicle;
+pub mod vehicle_file;
 
 pub use error::{Error, InputError, Result};
 pub use types::{Estimate, Feature, Features, Quality, Quantity, TireState, Wheel};

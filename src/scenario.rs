@@ -8,6 +8,7 @@ pub use crate::node::Protocol;
 use crate::sensor::SensorConfig;
 use crate::trends::FeatureTrends;
 use crate::vehicle::VehicleModel;
+use crate::vehicle_file::VehicleFile;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -77,7 +78,7 @@ pub fn sensor_config(
     let locate = |mut e: InputError| {
         e.file = vehicle_path.to_path_buf();
         let file_text = crate::error::read_input(vehicle_path).unwrap_or_default();
-        e.line = e.field.as_deref().and_then(|f| crate::vehicle::config::line_of_field(&file_text, f));
+        e.line = e.field.as_deref().and_then(|f| crate::error::line_of_field(&file_text, f));
         e
     };
     let mut config = SensorConfig::from_toml_str(&text)
@@ -180,14 +181,13 @@ pub type AxleEstimators = Option<[Arc<Cascade>; 2]>;
 /// the vehicle file names no estimator).
 pub fn vehicle_estimator(
     vehicle_path: &Path,
-    vehicle: &VehicleModel,
+    file: &VehicleFile,
     sensor_preset: Option<&str>,
 ) -> Result<(AxleEstimators, Option<PathBuf>)> {
-    let estimator_dir = vehicle
-        .config
+    let estimator_dir = file
         .estimator
         .as_ref()
-        .map(|e| estimator_dir(&vehicle.base_dir.join(&e.dir), &vehicle.config.sensor, sensor_preset));
+        .map(|e| estimator_dir(&file.vehicle.base_dir.join(&e.dir), &file.sensor, sensor_preset));
     let estimator = match &estimator_dir {
         // A folder named and holding no estimator is a typo or a missing
         // calibration, not a run without estimates.
@@ -206,7 +206,7 @@ pub fn vehicle_estimator(
                     ),
                 )
                 .field("estimator.dir");
-                e.line = crate::vehicle::config::line_of_field(&text, "estimator.dir");
+                e.line = crate::error::line_of_field(&text, "estimator.dir");
                 return Err(e.into());
             }
         },
@@ -278,7 +278,7 @@ impl Scenario {
         seed: u64,
         sensor_preset: Option<&str>,
     ) -> Result<Scenario> {
-        let vehicle = VehicleModel::load(vehicle_path)?;
+        let file = VehicleFile::load(vehicle_path)?;
         if !maneuver_path.exists() && maneuver_path.parent() == Some(builtin_maneuver_dir().as_path()) {
             let name = maneuver_path.file_stem().unwrap_or_default().to_string_lossy();
             return Err(Error::usage(format!(
@@ -289,11 +289,11 @@ impl Scenario {
         let maneuver = ManeuverSpec::load(maneuver_path)?;
         let speed_kmh = speed_kmh.unwrap_or_else(|| maneuver.default_speed_kmh());
         check_speed(speed_kmh, "--speed-kmh")?;
-        let sensor = sensor_config(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
-        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &vehicle, sensor_preset)?;
+        let sensor = sensor_config(vehicle_path, &file.sensor, sensor_preset)?;
+        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &file, sensor_preset)?;
         Ok(Scenario {
             vehicle_path: vehicle_path.to_path_buf(),
-            vehicle,
+            vehicle: file.vehicle,
             maneuver_path: maneuver_path.to_path_buf(),
             maneuver,
             speed_kmh,

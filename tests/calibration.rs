@@ -7,7 +7,7 @@ use itire::estimator::cascade::{Architecture, Cascade};
 use itire::rig::{self, Doe, RigSettings};
 use itire::scenario::{AXLE_DIRS, default_vehicle_path, sensor_config};
 use itire::types::Feature;
-use itire::vehicle::VehicleModel;
+use itire::vehicle_file::VehicleFile;
 use std::path::Path;
 use std::process::Command;
 
@@ -48,8 +48,9 @@ fn recalibrating_gives_the_committed_files_bit_for_bit() {
 
 fn rig_rows(front: bool) -> Vec<itire::rig::RigRow> {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let tire = if front { &model.front_tire } else { &model.rear_tire };
     rig::run_doe(tire, &sensor, &Doe::vehicle(1.2), &RigSettings::default(), None)
 }
@@ -97,8 +98,9 @@ fn the_cars_cascade_meets_the_seed_targets_on_held_out_rig_conditions() {
 #[test]
 fn the_cars_cascade_holds_between_the_learning_levels() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let settings = CascadeSettings::new(Architecture::Itire);
     let learned = learn_cascade(&front_rig_rows(), &settings, 1, serde_json::Value::Null, "modern").unwrap();
     let cascade = Cascade::from_parts(learned.manifest, learned.defs).unwrap();
@@ -155,8 +157,9 @@ fn the_rear_tires_alpha_meets_the_seed_target_over_all_held_out_rig_conditions()
 #[test]
 fn the_rig_is_deterministic() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let mut doe = Doe::seed();
     doe.pressure_bar = vec![1.2];
     doe.speed_kmh = vec![30.0];
@@ -172,8 +175,9 @@ fn the_rig_is_deterministic() {
 #[test]
 fn rig_data_show_the_seed_trends() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let mut doe = Doe::seed();
     doe.pressure_bar = vec![1.2];
     let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
@@ -214,8 +218,9 @@ fn rig_data_show_the_seed_trends() {
 #[test]
 fn the_front_rear_peak_ratio_tracks_fx() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let doe = Doe {
         name: "fx".into(),
         pressure_bar: vec![1.2],

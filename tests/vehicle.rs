@@ -3,12 +3,13 @@
 use itire::Wheel;
 use itire::tire::SlipInput;
 use itire::vehicle::{Controls, Vehicle, VehicleModel};
+use itire::vehicle_file::VehicleFile;
 use std::path::Path;
 
 const DT: f64 = 1e-3;
 
 fn model() -> VehicleModel {
-    VehicleModel::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3.toml"))).expect("f3.toml")
+    VehicleFile::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3.toml"))).expect("f3.toml").vehicle
 }
 
 /// Runs `seconds` with a speed-holding throttle and the given steering-wheel
@@ -217,7 +218,7 @@ fn bad_vehicle_files_name_file_line_and_field() {
     ];
     for (name, edit, field) in cases {
         let path = bad_vehicle(name, edit);
-        let err = VehicleModel::load(&path).expect_err(name);
+        let err = VehicleFile::load(&path).expect_err(name);
         assert!(err.file.ends_with(format!("{name}.toml")), "{name}: {err}");
         let msg = err.to_string();
         assert!(msg.contains(field), "{name}: {msg}");
@@ -244,7 +245,7 @@ fn a_missing_tire_file_names_the_vehicle_file_and_field() {
         let text = std::fs::read_to_string(&path).unwrap();
         let line = text.lines().position(|l| l.starts_with(field)).unwrap() + 1;
         let missing = path.parent().unwrap().join(to.split('"').nth(1).unwrap());
-        let err = VehicleModel::load(&path).expect_err(field);
+        let err = VehicleFile::load(&path).expect_err(field);
         assert_eq!(
             (err.file.as_path(), err.line, err.field.as_deref()),
             (path.as_path(), Some(line), Some(field))

@@ -33,7 +33,7 @@ use crate::scenario::{AXLE_DIRS, default_vehicle_path};
 use crate::sensor::SensorConfig;
 use crate::trends::{FeatureTrends, TRENDS_FILE};
 use crate::types::{Feature, Quantity, Wheel};
-use crate::vehicle::VehicleModel;
+use crate::vehicle_file::VehicleFile;
 use rig_data::rig_csv_of;
 use std::path::{Path, PathBuf};
 
@@ -99,8 +99,8 @@ pub struct CalibrateArgs {
     pub trends_only: bool,
 }
 
-fn sensor_of(vehicle_path: &Path, model: &VehicleModel) -> Result<SensorConfig> {
-    Ok(crate::scenario::sensor_config(vehicle_path, &model.config.sensor, None)?)
+fn sensor_of(vehicle_path: &Path, file: &VehicleFile) -> Result<SensorConfig> {
+    Ok(crate::scenario::sensor_config(vehicle_path, &file.sensor, None)?)
 }
 
 fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -116,8 +116,9 @@ fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
 
 pub fn run_rig(a: &RigArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
-    let model = VehicleModel::load(&vehicle)?;
-    let sensor = sensor_of(&vehicle, &model)?;
+    let file = VehicleFile::load(&vehicle)?;
+    let sensor = sensor_of(&vehicle, &file)?;
+    let model = &file.vehicle;
     if a.unit != "rig" && Wheel::from_name(&a.unit).is_none() {
         return Err(Error::usage(format!("--unit `{}`: expected rig, L1, R1, L2 or R2", a.unit)));
     }
@@ -147,14 +148,15 @@ pub fn run_rig(a: &RigArgs) -> Result<()> {
 
 pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
-    let model = VehicleModel::load(&vehicle)?;
-    let sensor = crate::scenario::sensor_config(&vehicle, &model.config.sensor, a.sensor.as_deref())?;
+    let file = VehicleFile::load(&vehicle)?;
+    let model = &file.vehicle;
+    let sensor = crate::scenario::sensor_config(&vehicle, &file.sensor, a.sensor.as_deref())?;
     let out = match &a.out {
         Some(o) => o.clone(),
-        None => match &model.config.estimator {
+        None => match &file.estimator {
             Some(e) => crate::scenario::estimator_dir(
                 &model.base_dir.join(&e.dir),
-                &model.config.sensor,
+                &file.sensor,
                 a.sensor.as_deref(),
             ),
             None => {
@@ -203,7 +205,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
         };
         let architecture = a
             .cascade
-            .or_else(|| model.config.estimator.as_ref().map(|e| e.cascade_for(&sensor.preset)))
+            .or_else(|| file.estimator.as_ref().map(|e| e.cascade_for(&sensor.preset)))
             .unwrap_or_default();
         let settings = CascadeSettings::new(architecture);
         let mut learned = learn_cascade(&rows, &settings, a.seed, doe_json, &sensor.preset)?;

@@ -14,7 +14,7 @@ use crate::estimator::cascade::{MANIFEST, Manifest};
 use crate::scenario::{AXLE_DIRS, CosimSettings, estimator_dir, load_estimator, sensor_config};
 use crate::sensor::config::PRESETS;
 use crate::types::Wheel;
-use crate::vehicle::VehicleModel;
+use crate::vehicle_file::VehicleFile;
 use sha2::{Digest, Sha256};
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -81,15 +81,16 @@ fn zip_path(p: &Path) -> String {
 
 /// Everything `resources/` and `modelDescription.xml` hold, for `vehicle_path`.
 pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<Package> {
-    let vehicle = VehicleModel::load(vehicle_path)?;
-    let table = &vehicle.config.sensor;
+    let file = VehicleFile::load(vehicle_path)?;
+    let vehicle = &file.vehicle;
+    let table = &file.sensor;
     let own = table.get("preset").and_then(|v| v.as_str()).unwrap_or("modern").to_string();
     let default_preset = preset.map_or(own, str::to_string);
     let seed = i32::try_from(seed).map_err(|_| {
         InputError::new("<command line>", format!("seed {seed}: an FMI Integer, expected 0 ..= {}", i32::MAX))
             .field("--seed")
     })?;
-    let Some(est) = &vehicle.config.estimator else {
+    let Some(est) = &file.estimator else {
         return Err(InputError::new(vehicle_path, "names no estimator: an intelligent-tire FMU needs one")
             .field("estimator.dir")
             .into());

@@ -310,7 +310,7 @@ impl ColumnMap {
         let file: MapFile = toml::from_str(&text).map_err(|e| InputError::from_toml(path, &text, &e))?;
         let at = |key: &str, message: String| {
             let mut e = InputError::new(path, message).field(key);
-            e.line = crate::vehicle::config::line_of_field(&text, key);
+            e.line = crate::error::line_of_field(&text, key);
             e
         };
         let delimiter = match file.file.delimiter.as_str() {

@@ -28,6 +28,7 @@ use crate::sweep::Table1Set;
 use crate::trends::FeatureTrends;
 use crate::types::{Estimate, Wheel};
 use crate::vehicle::VehicleModel;
+use crate::vehicle_file::VehicleFile;
 use columns::ColumnMap;
 use serde::Serialize;
 use series::{Derivation, Need, Series};
@@ -91,12 +92,12 @@ pub struct ReplaySetup {
 
 impl ReplaySetup {
     pub fn load(vehicle_path: &Path, sensor_preset: Option<&str>, seed: u64) -> Result<ReplaySetup> {
-        let vehicle = VehicleModel::load(vehicle_path)?;
-        let sensor = sensor_config(vehicle_path, &vehicle.config.sensor, sensor_preset)?;
-        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &vehicle, sensor_preset)?;
+        let file = VehicleFile::load(vehicle_path)?;
+        let sensor = sensor_config(vehicle_path, &file.sensor, sensor_preset)?;
+        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &file, sensor_preset)?;
         Ok(ReplaySetup {
             vehicle_path: vehicle_path.to_path_buf(),
-            vehicle,
+            vehicle: file.vehicle,
             sensor,
             estimator,
             estimator_dir,

@@ -1,14 +1,16 @@
-//! The vehicle file (`vehicles/*.toml`). Every field is required: a vehicle
-//! file is a full specification, and a typo must not silently fall back to a
-//! default. Values are checked for physical range with errors naming the
-//! file and field.
+//! The car's sections of the vehicle file (`vehicles/*.toml`, read by
+//! [`crate::vehicle_file`], which also holds its `[sensor]` and `[estimator]`
+//! sections). Every field is required: a vehicle file is a full
+//! specification, and a typo must not silently fall back to a default.
+//! Values are checked for physical range with errors naming the file and
+//! field.
 
-use crate::error::{InputError, num};
+use crate::error::{InputError, line_of_key, num};
 use serde::Deserialize;
 use std::path::Path;
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The car as its file describes it.
+#[derive(Debug, Clone)]
 pub struct VehicleConfig {
     pub name: String,
     pub chassis: ChassisConfig,
@@ -19,12 +21,6 @@ pub struct VehicleConfig {
     pub aero: AeroConfig,
     pub tires: TireConfig,
     pub road: RoadConfig,
-    /// The intelligent-tire sensing chain (defaults: the `modern` preset).
-    #[serde(default)]
-    pub sensor: toml::Table,
-    /// Where the calibrated estimator lives (relative to the vehicle file).
-    #[serde(default)]
-    pub estimator: Option<EstimatorRef>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -132,36 +128,7 @@ pub struct RoadConfig {
     pub friction_scale: f64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EstimatorRef {
-    /// Folder with the calibrated `.fis` blocks and their manifest.
-    pub dir: String,
-    /// Block structure `itire calibrate` learns into it: `seed` (default),
-    /// `itire` or `itire-offsets`.
-    #[serde(default)]
-    pub cascade: crate::estimator::cascade::Architecture,
-    /// Per sensor preset, another block structure (e.g. `seed-daq =
-    /// "itire-offsets"`).
-    #[serde(default)]
-    pub cascade_by_preset: std::collections::BTreeMap<String, crate::estimator::cascade::Architecture>,
-}
-
-impl EstimatorRef {
-    /// The block structure to learn for the sensor preset `preset`.
-    pub fn cascade_for(&self, preset: &str) -> crate::estimator::cascade::Architecture {
-        self.cascade_by_preset.get(preset).copied().unwrap_or(self.cascade)
-    }
-}
-
 impl VehicleConfig {
-    pub fn load(path: &Path) -> Result<VehicleConfig, InputError> {
-        let text = crate::error::read_input(path)?;
-        let cfg: VehicleConfig = toml::from_str(&text).map_err(|e| InputError::from_toml(path, &text, &e))?;
-        cfg.validate(path, &text)?;
-        Ok(cfg)
-    }
-
     /// Range checks and the tire files' presence; `text` is used to find the
     /// line of the offending field.
     pub fn validate(&self, path: &Path, text: &str) -> Result<(), InputError> {
@@ -220,16 +187,6 @@ impl VehicleConfig {
                 return Err(fail(field, field, m));
             }
         }
-        let presets = self.estimator.iter().flat_map(|e| e.cascade_by_preset.keys());
-        if let Some(p) = presets.into_iter().find(|p| !crate::sensor::config::PRESETS.contains(&p.as_str())) {
-            let m = format!(
-                "unknown sensor preset `{p}`: expected one of {}",
-                crate::sensor::config::PRESETS.join(", ")
-            );
-            // An inline table (`cascade_by_preset = { … }`) has no line of its own per key.
-            let key = if line_of_key(text, p).is_some() { p.as_str() } else { "cascade_by_preset" };
-            return Err(fail(&format!("estimator.cascade_by_preset.{p}"), key, m));
-        }
         // A tire file that is not there is this file's mistake: name the field.
         let base = path.parent().unwrap_or(Path::new("."));
         for (field, file) in [("front_file", &self.tires.front_file), ("rear_file", &self.tires.rear_file)] {
@@ -241,48 +198,4 @@ impl VehicleConfig {
         }
         Ok(())
     }
-}
-
-/// The 1-based line of a field given by its dotted path as the checks name it
-/// (`sensor.layout.gauges[1].angle_deg`): tables, arrays of tables and dotted
-/// keys are followed; when the field itself is not written (a default), the
-/// line of the nearest enclosing table or key that is.
-pub fn line_of_field(text: &str, path: &str) -> Option<usize> {
-    let mut target = path;
-    loop {
-        let mut table = String::new();
-        let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
-        for (i, raw) in text.lines().enumerate() {
-            let line = raw.split('#').next().unwrap_or("").trim();
-            let dotted =
-                |k: &str| k.split('.').map(|p| p.trim().trim_matches('"')).collect::<Vec<_>>().join(".");
-            if let Some(name) = line.strip_prefix("[[").and_then(|l| l.strip_suffix("]]")) {
-                let name = dotted(name);
-                let n = seen.entry(name.clone()).or_insert(0);
-                table = format!("{name}[{n}]");
-                *n += 1;
-            } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
-                table = dotted(name);
-            } else if let Some((key, _)) = line.split_once('=') {
-                let key = dotted(key);
-                if table.is_empty() && key == target || format!("{table}.{key}") == target {
-                    return Some(i + 1);
-                }
-                continue;
-            } else {
-                continue;
-            }
-            if table == target {
-                return Some(i + 1);
-            }
-        }
-        // Not written: the enclosing table or key.
-        let cut = target.rfind(['.', '['])?;
-        target = &target[..cut];
-    }
-}
-
-/// The 1-based line where `key = ...` first appears.
-pub fn line_of_key(text: &str, key: &str) -> Option<usize> {
-    text.lines().position(|l| l.split_once('=').is_some_and(|(k, _)| k.trim() == key)).map(|i| i + 1)
 }

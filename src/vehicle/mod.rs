@@ -66,9 +66,10 @@ pub struct VehicleModel {
 }
 
 impl VehicleModel {
-    pub fn load(path: &Path) -> Result<VehicleModel, InputError> {
-        let config = VehicleConfig::load(path)?;
-        let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    /// The car of a checked config (see [`crate::vehicle_file`]); its tire
+    /// files resolve against `base_dir`, the vehicle file's folder.
+    pub fn new(config: VehicleConfig, base_dir: &Path) -> Result<VehicleModel, InputError> {
+        let base_dir = base_dir.to_path_buf();
         let front_tire = TireParams::from_file(&base_dir.join(&config.tires.front_file))?;
         let rear_tire = TireParams::from_file(&base_dir.join(&config.tires.rear_file))?;
         Ok(VehicleModel { config, base_dir, front_tire, rear_tire })
