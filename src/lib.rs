@@ -11,16 +11,16 @@
 //!             strain synthesis ─> DAQ ─> features ─> estimator ─> held estimate, now-cast
 //! ```
 //!
-//! [`scenario::Scenario`] loads the files, [`cosim::run`] is the master loop
-//! (the only place that wires the parts), [`sweep`] runs the seed's
-//! validation and tabulates it, [`calibrate`] learns the estimator from the
-//! virtual [`rig`]. The estimator never sees truth: it gets [`Features`] and
-//! its own calibration files only.
+//! [`scenario::Scenario`] loads the files ([`vehicle_file`] the vehicle
+//! file), [`cosim::run`] is the master loop (the only place that wires the
+//! parts), [`sweep`] runs the seed's validation and tabulates it,
+//! [`calibrate`] learns the estimator from the virtual [`rig`]. The estimator
+//! never sees truth: it gets [`Features`] and its own calibration files only.
 //!
-//! The architecture (every module, what it may and may not use, and how to
-//! add a maneuver, a sensor preset or a tire) is described in
-//! `docs/architecture.md` in the repository; the file formats in
-//! `docs/formats.md`.
+//! `docs/architecture.md` in the repository draws this flow in full ("The
+//! flow": one communication step, in order), lists every module with what it
+//! may and may not use, and says how to add a maneuver, a sensor preset or a
+//! tire; `docs/formats.md` describes the files.
 
 pub mod bench;
 pub mod calibrate;

@@ -180,7 +180,8 @@ fn sae_j670_carsim_values_turn_into_iso_w() {
         assert!(s.mz.is_nan() && s.spin_angle.is_nan(), "not given, not derived: NaN");
     }
     // With the vehicle, the spin angle is ω integrated and the rest derived.
-    let vehicle = itire::vehicle_file::VehicleFile::load(&itire::scenario::default_vehicle_path()).unwrap().vehicle;
+    let vehicle =
+        itire::vehicle_file::VehicleFile::load(&itire::scenario::default_vehicle_path()).unwrap().vehicle;
     let derive = Derivation::of(&vehicle);
     let states: Vec<_> = series.states(Some(&derive)).collect();
     for (k, s) in states[2].iter().enumerate() {

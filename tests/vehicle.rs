@@ -9,7 +9,9 @@ use std::path::Path;
 const DT: f64 = 1e-3;
 
 fn model() -> VehicleModel {
-    VehicleFile::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3.toml"))).expect("f3.toml").vehicle
+    VehicleFile::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/f3.toml")))
+        .expect("f3.toml")
+        .vehicle
 }
 
 /// Runs `seconds` with a speed-holding throttle and the given steering-wheel
