@@ -23,6 +23,10 @@ pub struct RigCondition {
     pub alpha_deg: f64,
     pub kappa: f64,
     pub gamma_deg: f64,
+    /// Road friction scale of the rig's surface on the tire file's friction
+    /// (LMUX, LMUY), as the car's `[road] friction_scale` scales the car's:
+    /// 1 is the surface the `.tir` was fitted on.
+    pub friction: f64,
 }
 
 /// A design of experiment: the full factorial of these levels.
@@ -35,7 +39,19 @@ pub struct Doe {
     pub alpha_deg: Vec<f64>,
     pub kappa: Vec<f64>,
     pub gamma_deg: Vec<f64>,
+    /// Surfaces of the rig (road friction scales, see [`RigCondition::friction`]);
+    /// left out of the JSON when the rig ran on the reference surface only.
+    #[serde(skip_serializing_if = "reference_surface_only")]
+    pub friction: Vec<f64>,
 }
+
+/// The friction levels are the reference surface alone (`[1.0]`).
+fn reference_surface_only(levels: &[f64]) -> bool {
+    levels == [REFERENCE_SURFACE]
+}
+
+/// Road friction scale of the surface the tire file was fitted on.
+pub const REFERENCE_SURFACE: f64 = 1.0;
 
 impl Doe {
     /// The seed's DOE: 0.8–1.4 bar by 0.2, 250–1000 N by 250, 10–50 km/h by
@@ -49,6 +65,7 @@ impl Doe {
             alpha_deg: vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0],
             kappa: vec![0.0],
             gamma_deg: vec![0.0],
+            friction: vec![REFERENCE_SURFACE],
         }
     }
 
@@ -69,6 +86,7 @@ impl Doe {
             ],
             kappa: vec![-0.004, -0.002, 0.0, 0.002, 0.004],
             gamma_deg: vec![0.0],
+            friction: vec![REFERENCE_SURFACE],
         }
     }
 
@@ -87,11 +105,21 @@ impl Doe {
             alpha_deg: mid(&self.alpha_deg),
             kappa: mid(&self.kappa),
             gamma_deg: mid(&self.gamma_deg),
+            friction: mid(&self.friction),
         }
     }
 
+    /// Every condition, surface by surface (the first surface's conditions
+    /// keep their indices, and so their noise streams, whatever follows).
     pub fn conditions(&self) -> Vec<RigCondition> {
         let mut out = Vec::new();
+        for &friction in &self.friction {
+            self.push_conditions(friction, &mut out);
+        }
+        out
+    }
+
+    fn push_conditions(&self, friction: f64, out: &mut Vec<RigCondition>) {
         for &pressure_bar in &self.pressure_bar {
             for &fz in &self.fz {
                 for &speed_kmh in &self.speed_kmh {
@@ -105,6 +133,7 @@ impl Doe {
                                     alpha_deg,
                                     kappa,
                                     gamma_deg,
+                                    friction,
                                 });
                             }
                         }
@@ -112,7 +141,6 @@ impl Doe {
                 }
             }
         }
-        out
     }
 }
 
@@ -178,7 +206,9 @@ pub fn run_condition(
     // κ = (Ω·Re − Vx)/Vx
     let omega = v * (1.0 + cond.kappa) / re;
     let input = SlipInput { fz: cond.fz, kappa: cond.kappa, alpha, gamma, vx: v, pressure: p, omega };
-    let out = tire.eval(&input, false);
+    let mut on_surface = tire.clone();
+    on_surface.params.scale_friction(cond.friction);
+    let out = on_surface.eval(&input, false);
     let geometry = TireGeometry::from_tire(&tire.params);
     let seed = settings.seed.wrapping_add(index as u64);
     let mut itire = IntelligentTire::new(sensor, geometry, &settings.unit, false, seed);
@@ -295,8 +325,8 @@ pub fn run_doe(
         .collect()
 }
 
-pub const CSV_CONDITION_COLUMNS: [&str; 6] =
-    ["pressure_bar", "fz", "speed_kmh", "alpha_deg", "kappa", "gamma_deg"];
+pub const CSV_CONDITION_COLUMNS: [&str; 7] =
+    ["pressure_bar", "fz", "speed_kmh", "alpha_deg", "kappa", "gamma_deg", "friction"];
 
 /// The rig CSV: conditions, MF forces, mean features, feature spreads.
 pub fn to_csv(rows: &[RigRow]) -> String {
@@ -316,13 +346,14 @@ pub fn to_csv(rows: &[RigRow]) -> String {
             s,
             // Shortest round-trip form: `calibrate --rig` learns the same
             // blocks from the file as from the rig itself.
-            "{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{}",
             c.pressure_bar,
             c.fz,
             c.speed_kmh,
             c.alpha_deg,
             c.kappa,
             c.gamma_deg,
+            c.friction,
             r.fx,
             r.fy,
             r.mz,
@@ -336,7 +367,8 @@ pub fn to_csv(rows: &[RigRow]) -> String {
     s
 }
 
-/// Reads a rig CSV written by [`to_csv`].
+/// Reads a rig CSV written by [`to_csv`]. A file without the `friction`
+/// column (written before the rig had surfaces) ran on the reference surface.
 pub fn from_csv(path: &Path) -> Result<Vec<RigRow>> {
     use crate::error::InputError;
     let text = crate::error::read_input(path)?;
@@ -348,7 +380,9 @@ pub fn from_csv(path: &Path) -> Result<Vec<RigRow>> {
             .position(|c| *c == name)
             .ok_or_else(|| Error::Input(InputError::new(path, "missing column").at_line(1).field(name)))
     };
-    let idx_cond: Vec<usize> = CSV_CONDITION_COLUMNS.iter().map(|c| col(c)).collect::<Result<_>>()?;
+    let (surface, fixed) = CSV_CONDITION_COLUMNS.split_last().expect("condition columns");
+    let idx_cond: Vec<usize> = fixed.iter().map(|c| col(c)).collect::<Result<_>>()?;
+    let ifriction = cols.iter().position(|c| c == surface);
     let (ifx, ify, imz, ipass) = (col("fx")?, col("fy")?, col("mz")?, col("passages")?);
     let idx_feat: Vec<usize> = Feature::ALL.iter().map(|f| col(f.name())).collect::<Result<_>>()?;
     let idx_std: Vec<usize> =
@@ -386,6 +420,7 @@ pub fn from_csv(path: &Path) -> Result<Vec<RigRow>> {
                 alpha_deg: c[3],
                 kappa: c[4],
                 gamma_deg: c[5],
+                friction: ifriction.map(num).transpose()?.unwrap_or(REFERENCE_SURFACE),
             },
             fx: num(ifx)?,
             fy: num(ify)?,

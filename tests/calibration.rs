@@ -6,7 +6,8 @@ use itire::calibrate::{CascadeSettings, learn_cascade, score_on_rig};
 use itire::estimator::cascade::{Architecture, Cascade};
 use itire::rig::{self, Doe, RigSettings};
 use itire::scenario::{AXLE_DIRS, default_vehicle_path, sensor_config};
-use itire::types::Feature;
+use itire::tire::SlipInput;
+use itire::types::{Feature, Wheel};
 use itire::vehicle_file::VehicleFile;
 use std::path::Path;
 use std::process::Command;
@@ -229,6 +230,7 @@ fn the_front_rear_peak_ratio_tracks_fx() {
         alpha_deg: vec![0.0],
         kappa: vec![-0.02, -0.01, 0.0, 0.01, 0.02],
         gamma_deg: vec![0.0],
+        friction: vec![rig::REFERENCE_SURFACE],
     };
     let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
     let ratio: Vec<f64> =
@@ -349,7 +351,7 @@ fn rig_csv_round_trips_bit_for_bit() {
     assert_eq!(back.len(), rows.len());
     let bits = |r: &rig::RigRow| {
         let c = &r.condition;
-        [c.pressure_bar, c.fz, c.speed_kmh, c.alpha_deg, c.kappa, c.gamma_deg, r.fx, r.fy, r.mz]
+        [c.pressure_bar, c.fz, c.speed_kmh, c.alpha_deg, c.kappa, c.gamma_deg, c.friction, r.fx, r.fy, r.mz]
             .into_iter()
             .chain(r.features)
             .chain(r.feature_std)
@@ -359,6 +361,74 @@ fn rig_csv_round_trips_bit_for_bit() {
     };
     for (a, b) in rows.iter().zip(&back) {
         assert_eq!(bits(a), bits(b), "{:?}", a.condition);
+    }
+}
+
+/// The rig's surface scales the tire's friction as the car's road does: a
+/// car tire on the rig at friction µ gives the forces the car's own Magic
+/// Formula gives on a road of `friction_scale = µ`, and the features feel it
+/// (the patch's sliding zone grows with the friction used).
+#[test]
+fn the_rig_surface_scales_friction_as_the_road_does() {
+    let vehicle = default_vehicle_path();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let mut model = file.vehicle;
+    let doe = Doe {
+        name: "surfaces".into(),
+        pressure_bar: vec![model.pressure(Wheel::L1) / 1e5],
+        fz: vec![1500.0],
+        speed_kmh: vec![50.0],
+        alpha_deg: vec![1.0, 6.0],
+        kappa: vec![0.0],
+        gamma_deg: vec![0.0],
+        friction: vec![1.0, 0.5],
+    };
+    let settings = RigSettings { unit: "L1".into(), ..Default::default() };
+    let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &settings, None);
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        let c = &r.condition;
+        model.config.road.friction_scale = c.friction;
+        let mf = model.magic_formula(Wheel::L1);
+        let (p, v, alpha) = (c.pressure_bar * 1e5, c.speed_kmh / 3.6, c.alpha_deg.to_radians());
+        let re = mf.effective_rolling_radius(c.fz, v / mf.params.unloaded_radius, p);
+        let input = SlipInput { fz: c.fz, kappa: 0.0, alpha, gamma: 0.0, vx: v, pressure: p, omega: v / re };
+        assert_eq!(r.fy.to_bits(), mf.eval(&input, false).fy.to_bits(), "{c:?}");
+    }
+    // Past the dry peak the wet surface carries far less; a feature moves with it.
+    let (dry, wet) = (&rows[1], &rows[3]);
+    assert!(wet.fy.abs() < 0.7 * dry.fy.abs(), "wet {} dry {}", wet.fy, dry.fy);
+    let moved = Feature::ALL.iter().any(|f| (dry.features[f.index()] - wet.features[f.index()]).abs() > 5.0);
+    assert!(moved, "no feature tells the surfaces apart: {:?} vs {:?}", dry.features, wet.features);
+}
+
+/// A rig CSV without the `friction` column (written before the rig had
+/// surfaces) reads as the reference surface.
+#[test]
+fn a_rig_csv_without_friction_is_the_reference_surface() {
+    let vehicle = default_vehicle_path();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
+    let doe = Doe { pressure_bar: vec![1.2], fz: vec![1000.0], speed_kmh: vec![30.0], ..Doe::seed() };
+    let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
+    let text = rig::to_csv(&rows);
+    let drop_friction = |line: &str| {
+        let mut cells: Vec<&str> = line.split(',').collect();
+        cells.remove(6);
+        cells.join(",")
+    };
+    assert!(text.starts_with("pressure_bar,fz,speed_kmh,alpha_deg,kappa,gamma_deg,friction,"));
+    let old: String = text.lines().map(|l| drop_friction(l) + "\n").collect();
+    let path = std::env::temp_dir().join(format!("itire-rigcsv-old-{}.csv", std::process::id()));
+    std::fs::write(&path, old).unwrap();
+    let back = rig::from_csv(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(back.len(), rows.len());
+    for (a, b) in rows.iter().zip(&back) {
+        assert_eq!(b.condition.friction, rig::REFERENCE_SURFACE);
+        assert_eq!(a.fy.to_bits(), b.fy.to_bits());
     }
 }
 

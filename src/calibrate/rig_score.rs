@@ -17,13 +17,16 @@ pub(super) fn truth_of(row: &RigRow, q: Quantity) -> f64 {
 }
 
 /// Whether a rig condition's lateral force is below `max` of the largest
-/// |Fy| the rig saw at that load and speed (the tire is not near its peak).
+/// |Fy| the rig saw at that load, speed and surface (the tire is not near its peak).
 pub(super) fn unsaturated(row: &RigRow, all: &[&RigRow], max: f64) -> bool {
     let c = &row.condition;
     let peak = all
         .iter()
         .filter(|r| {
-            r.condition.fz == c.fz && r.condition.speed_kmh == c.speed_kmh && r.condition.kappa == c.kappa
+            r.condition.fz == c.fz
+                && r.condition.speed_kmh == c.speed_kmh
+                && r.condition.kappa == c.kappa
+                && r.condition.friction == c.friction
         })
         .map(|r| r.fy.abs())
         .fold(0.0, f64::max);

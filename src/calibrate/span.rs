@@ -56,6 +56,7 @@ pub fn span_check(
                     alpha_deg,
                     kappa,
                     gamma_deg: 0.0,
+                    friction: rig::REFERENCE_SURFACE,
                 });
             }
         }
@@ -143,6 +144,7 @@ fn fz_table_conditions(pressure_bar: f64) -> Vec<RigCondition> {
                 alpha_deg: 0.0,
                 kappa: 0.0,
                 gamma_deg: 0.0,
+                friction: rig::REFERENCE_SURFACE,
             });
         }
     }
