@@ -328,6 +328,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             shard: None,
             trace_every: None,
             protocol: Default::default(),
+            road_friction: None,
+            swd_amplitude: None,
         };
         let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
         let (t, r) = best_of(a.repeat, || sweep::run(&spec, jobs, false));

@@ -112,6 +112,15 @@ struct SweepArgs {
     /// trends, noise-free, once per revolution; the Table 1 comparable with the paper's).
     #[arg(long, value_enum, default_value_t = Protocol::Realistic)]
     protocol: Protocol,
+    /// Road friction scale of every run, in place of the vehicle file's `[road] friction_scale`
+    /// (0.05 to 2; 1 = the dry surface the .tir files were fitted on, ~0.5 a wet road).
+    #[arg(long, value_name = "MU")]
+    friction: Option<f64>,
+    /// Steer the SWD runs at this multiple of A, the steering-wheel angle at 0.3 g from
+    /// the slowly increasing steer (in place of the maneuver file's amplitude rule; the file's
+    /// default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
+    #[arg(long = "swd-amplitude", value_name = "MULTIPLE")]
+    swd_amplitude: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -169,6 +178,15 @@ struct RunArgs {
     /// (the truth through the rig's fitted feature trends, noise-free, once per revolution).
     #[arg(long, value_enum, default_value_t = Protocol::Realistic)]
     protocol: Protocol,
+    /// Road friction scale of the run, in place of the vehicle file's `[road] friction_scale`
+    /// (0.05 to 2; 1 = the dry surface the .tir files were fitted on, ~0.5 a wet road).
+    #[arg(long, value_name = "MU")]
+    friction: Option<f64>,
+    /// Steer a sine-with-dwell maneuver at this multiple of A, the steering-wheel angle at 0.3 g from
+    /// the slowly increasing steer (in place of the maneuver file's amplitude rule; the file's
+    /// default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
+    #[arg(long = "swd-amplitude", value_name = "MULTIPLE")]
+    swd_amplitude: Option<f64>,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
@@ -191,6 +209,8 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
         shard: a.shard.as_deref().map(parse_shard).transpose()?,
         trace_every: a.plots.as_ref().map(|_| 10),
         protocol: a.protocol,
+        road_friction: a.friction,
+        swd_amplitude: a.swd_amplitude,
     };
     let jobs = a
         .jobs
@@ -325,6 +345,8 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let scenario =
         Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?
+            .with_road_friction(a.friction, "--friction")?
+            .with_swd_amplitude(a.swd_amplitude, "--swd-amplitude")?
             .with_protocol(a.protocol)?;
     if scenario.estimator.is_none() {
         eprintln!(

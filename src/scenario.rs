@@ -307,6 +307,24 @@ impl Scenario {
         })
     }
 
+    /// The scenario on a road of friction scale `friction` (None: the vehicle
+    /// file's `[road] friction_scale`); `option` names where it came from.
+    pub fn with_road_friction(mut self, friction: Option<f64>, option: &str) -> Result<Scenario> {
+        if let Some(mu) = friction {
+            self.vehicle.set_road_friction(mu, option)?;
+        }
+        Ok(self)
+    }
+
+    /// The scenario with its sine with dwell steered at `multiple` × A (None:
+    /// the maneuver file's amplitude); `option` names where it came from.
+    pub fn with_swd_amplitude(mut self, multiple: Option<f64>, option: &str) -> Result<Scenario> {
+        if let Some(m) = multiple {
+            self.maneuver.set_swd_multiple(m, option)?;
+        }
+        Ok(self)
+    }
+
     /// The scenario under `protocol`; the seed protocol loads the rig's
     /// feature trends from beside each axle's estimator.
     pub fn with_protocol(mut self, protocol: Protocol) -> Result<Scenario> {

@@ -70,6 +70,10 @@ pub struct SweepSpec {
     pub trace_every: Option<usize>,
     /// Where the features come from: the sensor chain or the seed's route.
     pub protocol: Protocol,
+    /// Road friction scale of every run (None: the vehicle file's).
+    pub road_friction: Option<f64>,
+    /// SWD runs steered at this multiple of A (None: the maneuver file's amplitude).
+    pub swd_amplitude: Option<f64>,
 }
 
 /// One scenario of the sweep and what it gave.
@@ -164,6 +168,12 @@ pub struct SweepPlan {
     pub vehicle_digest: String,
     /// (i, n) of a shard; none for a whole sweep.
     pub shard: Option<(usize, usize)>,
+    /// `--friction`: the road friction scale of every run, when the sweep set one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub road_friction: Option<f64>,
+    /// `--swd-amplitude`: the SWD runs' amplitude in multiples of A, when the sweep set one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swd_amplitude: Option<f64>,
 }
 
 impl SweepPlan {
@@ -423,6 +433,19 @@ pub fn run_recorded(
     progress: bool,
     rrd_dir: Option<&std::path::Path>,
 ) -> Result<SweepOutcome> {
+    if spec.swd_amplitude.is_some() {
+        let kinds: Vec<_> = spec
+            .maneuvers
+            .iter()
+            .map(|m| crate::maneuver::spec::ManeuverSpec::load(&maneuver_path(m)).map(|s| s.kind()))
+            .collect::<Result<_, _>>()?;
+        if !kinds.contains(&crate::maneuver::spec::Kind::SineWithDwell) {
+            return Err(Error::usage(format!(
+                "--swd-amplitude: the sweep's maneuvers ({}) hold no sine with dwell",
+                spec.maneuvers.join(", ")
+            )));
+        }
+    }
     let mut scenarios = Vec::new();
     for m in &spec.maneuvers {
         for &v in &spec.speeds_kmh {
@@ -444,6 +467,11 @@ pub fn run_recorded(
                 spec.seed,
                 spec.sensor_preset.as_deref(),
             )
+            .and_then(|s| s.with_road_friction(spec.road_friction, "--friction"))
+            .and_then(|s| {
+                let swd = s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell;
+                s.with_swd_amplitude(spec.swd_amplitude.filter(|_| swd), "--swd-amplitude")
+            })
             .and_then(|s| s.with_protocol(spec.protocol))
             .map(|s| (*j, s))
         })
@@ -547,6 +575,8 @@ pub fn run_recorded(
         vehicle: spec.vehicle.display().to_string(),
         vehicle_digest: loaded.first().map(|(_, s)| vehicle_digest(s)).unwrap_or_default(),
         shard: spec.shard,
+        road_friction: spec.road_friction,
+        swd_amplitude: spec.swd_amplitude,
     });
     Ok(SweepOutcome { report, traces, warnings })
 }

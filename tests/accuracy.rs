@@ -21,6 +21,8 @@ fn spec(preset: Option<&str>) -> SweepSpec {
         shard: None,
         trace_every: None,
         protocol: Default::default(),
+        road_friction: None,
+        swd_amplitude: None,
     }
 }
 

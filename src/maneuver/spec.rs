@@ -387,6 +387,10 @@ fn d_tail() -> f64 {
     2.5
 }
 
+/// The SWD amplitudes a file's `amplitude_multiple` (or `--swd-amplitude`)
+/// may give, in multiples of A.
+pub const AMPLITUDE_MULTIPLE_RANGE: std::ops::RangeInclusive<f64> = 0.1..=20.0;
+
 /// A parsed, range-checked maneuver file.
 #[derive(Debug, Clone)]
 pub struct ManeuverSpec {
@@ -437,6 +441,31 @@ impl ManeuverSpec {
     }
     pub fn kind(&self) -> Kind {
         self.header.kind
+    }
+
+    /// A sine with dwell steered at `multiple` × A (the SIS amplitude), in
+    /// place of the file's amplitude rule; `option` names where it came from.
+    /// Refuses a course maneuver and a multiple outside
+    /// [`AMPLITUDE_MULTIPLE_RANGE`].
+    pub fn set_swd_multiple(&mut self, multiple: f64, option: &str) -> Result<(), InputError> {
+        let range = AMPLITUDE_MULTIPLE_RANGE;
+        let refuse = |message: String| InputError::new("<command line>", message).field(option);
+        let Some(w) = self.swd.as_mut() else {
+            return Err(refuse(format!(
+                "{} is not a sine with dwell (kind = \"swd\"): it has no amplitude to set",
+                self.path.display()
+            )));
+        };
+        if !(multiple.is_finite() && range.contains(&multiple)) {
+            return Err(refuse(format!(
+                "SWD amplitude {multiple} x A: expected {} ..= {} (FMVSS 126 steps up to 6.5)",
+                range.start(),
+                range.end()
+            )));
+        }
+        w.amplitude_rule = AmplitudeRule::Multiple;
+        w.amplitude_multiple = multiple;
+        Ok(())
     }
     pub fn default_speed_kmh(&self) -> f64 {
         self.header.speed_kmh
@@ -505,7 +534,13 @@ impl ManeuverSpec {
                 range("swd", "lead_in_s", w.lead_in_s, 0.6, 30.0)?;
                 range("swd", "frequency_hz", w.frequency_hz, 0.1, 3.0)?;
                 range("swd", "dwell_s", w.dwell_s, 0.0, 3.0)?;
-                range("swd", "amplitude_multiple", w.amplitude_multiple, 0.1, 20.0)?;
+                range(
+                    "swd",
+                    "amplitude_multiple",
+                    w.amplitude_multiple,
+                    *AMPLITUDE_MULTIPLE_RANGE.start(),
+                    *AMPLITUDE_MULTIPLE_RANGE.end(),
+                )?;
                 range("swd", "tail_s", w.tail_s, 2.0, 20.0)?;
                 if let Some(a) = w.amplitude_deg {
                     range("swd", "amplitude_deg", a, 1.0, 1080.0)?;

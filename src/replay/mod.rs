@@ -72,6 +72,11 @@ pub struct ReplayArgs {
     /// once per revolution).
     #[arg(long, value_enum, default_value_t = Protocol::Realistic)]
     pub protocol: Protocol,
+    /// Road friction scale for what the replay takes from the vehicle's tires: the friction
+    /// coefficients μx, μy of a series without them (in place of the vehicle file's `[road]
+    /// friction_scale`; 0.05 to 2, 1 = the surface the .tir files were fitted on).
+    #[arg(long, value_name = "MU")]
+    pub friction: Option<f64>,
 }
 
 /// The intelligent tires' side of a replay: the vehicle's tires, sensor and
@@ -106,6 +111,15 @@ impl ReplaySetup {
             protocol: Protocol::Realistic,
             trends: None,
         })
+    }
+
+    /// The setup on a road of friction scale `friction` (None: the vehicle
+    /// file's); `option` names where it came from.
+    pub fn with_road_friction(mut self, friction: Option<f64>, option: &str) -> Result<ReplaySetup> {
+        if let Some(mu) = friction {
+            self.vehicle.set_road_friction(mu, option)?;
+        }
+        Ok(self)
     }
 
     /// The setup under `protocol`; the seed protocol loads the rig's feature
@@ -276,6 +290,7 @@ pub fn run_replay(a: &ReplayArgs) -> Result<()> {
         a.sensor.as_deref(),
         a.seed,
     )?
+    .with_road_friction(a.friction, "--friction")?
     .with_protocol(a.protocol)?;
     if let (None, Some(dir)) = (&setup.estimator, &setup.estimator_dir) {
         eprintln!(

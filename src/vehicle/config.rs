@@ -121,6 +121,10 @@ pub struct TireConfig {
     pub limit_checks: bool,
 }
 
+/// The road friction scales a vehicle file (`[road] friction_scale`) or a
+/// `--friction` option may give.
+pub const FRICTION_SCALE_RANGE: std::ops::RangeInclusive<f64> = 0.05..=2.0;
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoadConfig {
@@ -171,7 +175,12 @@ impl VehicleConfig {
             ("pressure_rear_bar", self.tires.pressure_rear_bar, 0.3, 10.0),
             ("spin_inertia_front_kgm2", self.tires.spin_inertia_front_kgm2, 0.01, 100.0),
             ("spin_inertia_rear_kgm2", self.tires.spin_inertia_rear_kgm2, 0.01, 100.0),
-            ("friction_scale", self.road.friction_scale, 0.05, 2.0),
+            (
+                "friction_scale",
+                self.road.friction_scale,
+                *FRICTION_SCALE_RANGE.start(),
+                *FRICTION_SCALE_RANGE.end(),
+            ),
         ];
         // An error at `field`, on the line where `key = ...` is written.
         let fail = |field: &str, key: &str, message: String| {

@@ -87,6 +87,25 @@ impl VehicleModel {
         MagicFormula::new(scaled_friction(self.tire_params(wheel), self.config.road.friction_scale), options)
     }
 
+    /// Puts the car on a road of friction scale `friction_scale` (in place of
+    /// the file's `[road] friction_scale`; `option` names where it came from).
+    pub fn set_road_friction(&mut self, friction_scale: f64, option: &str) -> Result<(), InputError> {
+        let range = config::FRICTION_SCALE_RANGE;
+        if !(friction_scale.is_finite() && range.contains(&friction_scale)) {
+            return Err(InputError::new(
+                "<command line>",
+                format!(
+                    "road friction scale {friction_scale}: expected {} ..= {} (1 = the surface the .tir files were fitted on)",
+                    range.start(),
+                    range.end()
+                ),
+            )
+            .field(option));
+        }
+        self.config.road.friction_scale = friction_scale;
+        Ok(())
+    }
+
     /// Whether a wheel's tire is mounted mirrored relative to its file.
     pub fn mirrored(&self, wheel: Wheel) -> bool {
         self.tire_params(wheel).needs_mirror(if wheel.is_left() { Side::Left } else { Side::Right })
