@@ -6,6 +6,8 @@
 //! description = "what these limits hold"
 //! sensor_preset = "modern"    # optional: refuse a sweep at another preset
 //! protocol = "realistic"      # optional: refuse a sweep under another protocol
+//! road_friction = 0.5         # optional: refuse a sweep without `--friction 0.5`
+//! swd_amplitude = 9.0         # optional: refuse a sweep without `--swd-amplitude 9`
 //! fy_beats_pacejka = false    # optional: also require fuzzy Fy < Pacejka Fy per cell
 //!
 //! [[limit]]                   # no speed, no wheel: every cell
@@ -44,6 +46,8 @@ struct GateToml {
     description: String,
     sensor_preset: Option<Spanned<String>>,
     protocol: Option<Spanned<String>>,
+    road_friction: Option<f64>,
+    swd_amplitude: Option<f64>,
     #[serde(default)]
     fy_beats_pacejka: bool,
     #[serde(default)]
@@ -113,6 +117,10 @@ pub struct Gate {
     pub description: String,
     pub sensor_preset: Option<String>,
     pub protocol: Option<Protocol>,
+    /// The sweep's `--friction` the limits are for (None: any).
+    pub road_friction: Option<f64>,
+    /// The sweep's `--swd-amplitude` the limits are for (None: any).
+    pub swd_amplitude: Option<f64>,
     pub fy_beats_pacejka: bool,
     pub limits: Vec<Limit>,
 }
@@ -131,6 +139,8 @@ impl Gate {
             description: "the seed's worst Table 1 cells, and fuzzy Fy below the Pacejka fit's".into(),
             sensor_preset: None,
             protocol: None,
+            road_friction: None,
+            swd_amplitude: None,
             fy_beats_pacejka: true,
             limits: vec![Limit { speed_kmh: None, wheel: None, limits: GATES.map(Some), line: 0 }],
         }
@@ -270,6 +280,8 @@ impl Gate {
             description: raw.description,
             sensor_preset: raw.sensor_preset.map(|s| s.into_inner()),
             protocol,
+            road_friction: raw.road_friction,
+            swd_amplitude: raw.swd_amplitude,
             fy_beats_pacejka: raw.fy_beats_pacejka,
             limits,
         })
@@ -304,6 +316,22 @@ impl Gate {
                 p.name(),
                 report.protocol.name()
             )));
+        }
+        let plan = report.plan.as_ref();
+        let cases = [
+            ("road_friction", "--friction", self.road_friction, plan.and_then(|p| p.road_friction)),
+            ("swd_amplitude", "--swd-amplitude", self.swd_amplitude, plan.and_then(|p| p.swd_amplitude)),
+        ];
+        for (key, option, want, ran) in cases {
+            if let Some(want) = want
+                && ran != Some(want)
+            {
+                let ran = ran.map_or_else(|| format!("without {option}"), |v| format!("with {option} {v}"));
+                return Err(Error::usage(format!(
+                    "the gate {} is for a sweep with {option} {want} ({key}), the sweep ran {ran}",
+                    self.source
+                )));
+            }
         }
         let mut out = Vec::new();
         for (speed, wheels) in &report.table1 {

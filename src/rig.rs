@@ -43,6 +43,10 @@ pub struct Doe {
     /// left out of the JSON when the rig ran on the reference surface only.
     #[serde(skip_serializing_if = "reference_surface_only")]
     pub friction: Vec<f64>,
+    /// Further factorials run after this one (coarser ones on other
+    /// surfaces, say): their conditions follow this one's.
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub also: Vec<Doe>,
 }
 
 /// The friction levels are the reference surface alone (`[1.0]`).
@@ -52,6 +56,10 @@ fn reference_surface_only(levels: &[f64]) -> bool {
 
 /// Road friction scale of the surface the tire file was fitted on.
 pub const REFERENCE_SURFACE: f64 = 1.0;
+
+/// The wetter surfaces of the vehicle DOE (road friction scales): a
+/// flat-track rig can change its belt's surface (docs/estimator.md).
+pub const WET_SURFACES: [f64; 2] = [0.7, 0.4];
 
 impl Doe {
     /// The seed's DOE: 0.8–1.4 bar by 0.2, 250–1000 N by 250, 10–50 km/h by
@@ -66,15 +74,19 @@ impl Doe {
             kappa: vec![0.0],
             gamma_deg: vec![0.0],
             friction: vec![REFERENCE_SURFACE],
+            also: Vec::new(),
         }
     }
 
     /// What the car needs: both slip signs, slip ratio for Fx, loads and
-    /// speeds up to the car's envelope, at the car's inflation pressure.
+    /// speeds up to the car's envelope, at the car's inflation pressure, on
+    /// the reference surface. What `itire calibrate` learns from.
     pub fn vehicle(pressure_bar: f64) -> Doe {
         // The envelope of the built-in car in DLC / LC / SWD at 30-80 km/h
         // (measured: |α| ≤ 4.5°, |κ| ≤ 0.003, |Fx| ≤ 200 N, Fz 0.4-2.5 kN),
         // with margin; slip levels are denser near zero, where the car runs.
+        // Wider (130 km/h, 3 kN, past the force peak) and wetter grids
+        // measured worse in the car (docs/estimator.md): see `vehicle_surfaces`.
         Doe {
             name: "vehicle".into(),
             pressure_bar: vec![pressure_bar],
@@ -87,6 +99,40 @@ impl Doe {
             kappa: vec![-0.004, -0.002, 0.0, 0.002, 0.004],
             gamma_deg: vec![0.0],
             friction: vec![REFERENCE_SURFACE],
+            also: Vec::new(),
+        }
+    }
+
+    /// The whole envelope the car meets on roads of friction 0.4-1 at up to
+    /// 120 km/h (measured, docs/estimator.md: |α| ≤ 11° where the car stays
+    /// on its wheels, past the dry force peak at ≈ 8°; |κ| ≤ 0.006; Fz
+    /// 0.35-2.8 kN), with margin: the dry grid out to 130 km/h, 3 kN and
+    /// ±10°, and a coarser one on two wetter surfaces ([`WET_SURFACES`]; a
+    /// flat-track rig can change its belt's surface). `itire rig --preset
+    /// vehicle-surfaces` records it; `itire calibrate --rig` learns from it.
+    pub fn vehicle_surfaces(pressure_bar: f64) -> Doe {
+        let alpha_deg = vec![
+            -10.0, -7.5, -5.0, -3.5, -2.5, -1.75, -1.25, -0.85, -0.5, -0.25, 0.0, 0.25, 0.5, 0.85, 1.25,
+            1.75, 2.5, 3.5, 5.0, 7.5, 10.0,
+        ];
+        let wet = Doe {
+            name: "vehicle-wet".into(),
+            pressure_bar: vec![pressure_bar],
+            fz: vec![400.0, 1000.0, 1600.0, 2200.0, 2800.0],
+            speed_kmh: vec![20.0, 50.0, 80.0, 130.0],
+            alpha_deg: alpha_deg.clone(),
+            kappa: vec![-0.004, 0.0, 0.004],
+            gamma_deg: vec![0.0],
+            friction: WET_SURFACES.to_vec(),
+            also: Vec::new(),
+        };
+        Doe {
+            name: "vehicle-surfaces".into(),
+            fz: vec![300.0, 600.0, 900.0, 1200.0, 1500.0, 1800.0, 2100.0, 2400.0, 2700.0, 3000.0],
+            speed_kmh: vec![20.0, 35.0, 50.0, 65.0, 80.0, 95.0, 110.0, 130.0],
+            alpha_deg,
+            also: vec![wet],
+            ..Doe::vehicle(pressure_bar)
         }
     }
 
@@ -106,6 +152,7 @@ impl Doe {
             kappa: mid(&self.kappa),
             gamma_deg: mid(&self.gamma_deg),
             friction: mid(&self.friction),
+            also: self.also.iter().map(Doe::midpoints).collect(),
         }
     }
 
@@ -115,6 +162,9 @@ impl Doe {
         let mut out = Vec::new();
         for &friction in &self.friction {
             self.push_conditions(friction, &mut out);
+        }
+        for part in &self.also {
+            out.extend(part.conditions());
         }
         out
     }

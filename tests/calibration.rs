@@ -231,6 +231,7 @@ fn the_front_rear_peak_ratio_tracks_fx() {
         kappa: vec![-0.02, -0.01, 0.0, 0.01, 0.02],
         gamma_deg: vec![0.0],
         friction: vec![rig::REFERENCE_SURFACE],
+        also: Vec::new(),
     };
     let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
     let ratio: Vec<f64> =
@@ -383,6 +384,7 @@ fn the_rig_surface_scales_friction_as_the_road_does() {
         kappa: vec![0.0],
         gamma_deg: vec![0.0],
         friction: vec![1.0, 0.5],
+        also: Vec::new(),
     };
     let settings = RigSettings { unit: "L1".into(), ..Default::default() };
     let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &settings, None);

@@ -14,7 +14,7 @@ use crate::estimator::cascade::{
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::metrics::ErrorAccumulator;
-use crate::rig::RigRow;
+use crate::rig::{self, RigRow};
 use crate::types::Quantity;
 use std::fmt::Write as _;
 
@@ -35,6 +35,10 @@ pub struct BlockPlan {
     /// Learn only from the conditions below the force peak (see
     /// [`CascadeSettings::max_utilisation`]).
     pub below_peak_only: bool,
+    /// Learn only from the rig's reference surface (friction 1): α read from
+    /// the forces, whose curve against α the road's friction bends, learned
+    /// on every surface came out ~10× worse on the dry road (docs/estimator.md).
+    pub reference_surface_only: bool,
 }
 
 /// The blocks to learn and the learning options.
@@ -62,6 +66,7 @@ impl CascadeSettings {
         let uniform = |def: &BlockDef| if def.inputs.len() == 3 { vec![15; 3] } else { vec![9; 4] };
         let plan =
             |def: BlockDef, input_terms, peaks_above_offset, free_rolling_only, below_peak_only| BlockPlan {
+                reference_surface_only: def.output == Quantity::Alpha,
                 def,
                 input_terms,
                 output_terms: 81,
@@ -200,6 +205,9 @@ pub fn learn_cascade(
         } else {
             train.clone()
         };
+        if plan.reference_surface_only {
+            rows_b.retain(|r| r.condition.friction == rig::REFERENCE_SURFACE);
+        }
         if plan.below_peak_only {
             // Near the force peak α barely moves the forces, and so the strains.
             rows_b.retain(|r| unsaturated(r, &usable, settings.max_utilisation));

@@ -42,7 +42,9 @@ pub struct RigArgs {
     /// Output folder for rig.csv, fits.md (and plots).
     #[arg(long, default_value = "out/rig")]
     pub out: PathBuf,
-    /// Design of experiment: `seed` (the paper's) or `vehicle` (the car's envelope).
+    /// Design of experiment: `seed` (the paper's), `vehicle` (the car's envelope, what
+    /// `calibrate` learns from) or `vehicle-surfaces` (out to 130 km/h, 3 kN and ±10° on the dry
+    /// surface, plus two wetter ones, friction 0.7 and 0.4; for `calibrate --rig`).
     #[arg(long, default_value = "vehicle")]
     pub preset: String,
     /// Vehicle file whose front tire and sensor go on the rig.

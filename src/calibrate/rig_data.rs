@@ -38,7 +38,10 @@ pub fn doe_by_name(name: &str, pressure_bar: f64) -> Result<Doe> {
     match name {
         "seed" => Ok(Doe::seed()),
         "vehicle" => Ok(Doe::vehicle(pressure_bar)),
-        other => Err(Error::usage(format!("--preset `{other}`: expected `seed` or `vehicle`"))),
+        "vehicle-surfaces" => Ok(Doe::vehicle_surfaces(pressure_bar)),
+        other => {
+            Err(Error::usage(format!("--preset `{other}`: expected `seed`, `vehicle` or `vehicle-surfaces`")))
+        }
     }
 }
 
