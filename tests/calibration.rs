@@ -405,6 +405,28 @@ fn the_rig_surface_scales_friction_as_the_road_does() {
     assert!(moved, "no feature tells the surfaces apart: {:?} vs {:?}", dry.features, wet.features);
 }
 
+/// The envelope DOE puts the dry grid first (its conditions keep their
+/// indices, and so their noise streams) and the wetter surfaces after it,
+/// each on the coarser grid; its mid-points stay on their surfaces' levels.
+#[test]
+fn the_surfaces_doe_runs_the_dry_grid_then_the_wet_ones() {
+    let doe = Doe::vehicle_surfaces(1.2);
+    let c = doe.conditions();
+    let dry = c.iter().take_while(|c| c.friction == rig::REFERENCE_SURFACE).count();
+    assert_eq!(dry, 10 * 8 * 21 * 5);
+    assert_eq!(c.len(), dry + rig::WET_SURFACES.len() * 5 * 4 * 21 * 3);
+    for mu in rig::WET_SURFACES {
+        assert_eq!(c.iter().filter(|c| c.friction == mu).count(), 5 * 4 * 21 * 3);
+    }
+    let max = |f: fn(&rig::RigCondition) -> f64| c.iter().map(f).fold(0.0, f64::max);
+    assert_eq!((max(|c| c.speed_kmh), max(|c| c.fz), max(|c| c.alpha_deg)), (130.0, 3000.0, 10.0));
+    let mid = doe.midpoints().conditions();
+    let wet_mid = 0.5 * (rig::WET_SURFACES[0] + rig::WET_SURFACES[1]);
+    assert!(mid.iter().all(|c| c.friction == rig::REFERENCE_SURFACE || c.friction == wet_mid));
+    // The calibration's own DOE stays on the reference surface.
+    assert!(Doe::vehicle(1.2).conditions().iter().all(|c| c.friction == rig::REFERENCE_SURFACE));
+}
+
 /// A rig CSV without the `friction` column (written before the rig had
 /// surfaces) reads as the reference surface.
 #[test]

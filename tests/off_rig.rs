@@ -87,6 +87,7 @@ fn friction_and_swd_amplitude_options_refuse_bad_values() {
         (&["run", "dlc", "--swd-amplitude", "9"][..], "--swd-amplitude"),
         (&["run", "swd", "--swd-amplitude", "50"][..], "--swd-amplitude"),
         (&["sweep", "--maneuvers", "lc", "--swd-amplitude", "9"][..], "--swd-amplitude"),
+        (&["replay", "timeseries.csv", "--friction=-1"][..], "--friction"),
     ] {
         let out = run(args);
         let err = String::from_utf8_lossy(&out.stderr);
