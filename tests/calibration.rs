@@ -8,7 +8,7 @@ use itire::rig::{self, Doe, RigSettings};
 use itire::scenario::{AXLE_DIRS, default_vehicle_path, sensor_config};
 use itire::tire::SlipInput;
 use itire::types::{Feature, Wheel};
-use itire::vehicle::VehicleModel;
+use itire::vehicle_file::VehicleFile;
 use std::path::Path;
 use std::process::Command;
 
@@ -50,8 +50,9 @@ fn recalibrating_gives_the_committed_files_bit_for_bit() {
 
 fn rig_rows(front: bool) -> Vec<itire::rig::RigRow> {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let tire = if front { &model.front_tire } else { &model.rear_tire };
     rig::run_doe(tire, &sensor, &Doe::vehicle(1.2), &RigSettings::default(), None)
 }
@@ -99,8 +100,9 @@ fn the_cars_cascade_meets_the_seed_targets_on_held_out_rig_conditions() {
 #[test]
 fn the_cars_cascade_holds_between_the_learning_levels() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let settings = CascadeSettings::new(Architecture::Itire);
     let learned = learn_cascade(&front_rig_rows(), &settings, 1, serde_json::Value::Null, "modern").unwrap();
     let cascade = Cascade::from_parts(learned.manifest, learned.defs).unwrap();
@@ -157,8 +159,9 @@ fn the_rear_tires_alpha_meets_the_seed_target_over_all_held_out_rig_conditions()
 #[test]
 fn the_rig_is_deterministic() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let mut doe = Doe::seed();
     doe.pressure_bar = vec![1.2];
     doe.speed_kmh = vec![30.0];
@@ -174,8 +177,9 @@ fn the_rig_is_deterministic() {
 #[test]
 fn rig_data_show_the_seed_trends() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let mut doe = Doe::seed();
     doe.pressure_bar = vec![1.2];
     let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
@@ -216,8 +220,9 @@ fn rig_data_show_the_seed_trends() {
 #[test]
 fn the_front_rear_peak_ratio_tracks_fx() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let doe = Doe {
         name: "fx".into(),
         pressure_bar: vec![1.2],
@@ -368,8 +373,9 @@ fn rig_csv_round_trips_bit_for_bit() {
 #[test]
 fn the_rig_surface_scales_friction_as_the_road_does() {
     let vehicle = default_vehicle_path();
-    let mut model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let mut model = file.vehicle;
     let doe = Doe {
         name: "surfaces".into(),
         pressure_bar: vec![model.pressure(Wheel::L1) / 1e5],
@@ -400,13 +406,36 @@ fn the_rig_surface_scales_friction_as_the_road_does() {
     assert!(moved, "no feature tells the surfaces apart: {:?} vs {:?}", dry.features, wet.features);
 }
 
+/// The envelope DOE puts the dry grid first (its conditions keep their
+/// indices, and so their noise streams) and the wetter surfaces after it,
+/// each on the coarser grid; its mid-points stay on their surfaces' levels.
+#[test]
+fn the_surfaces_doe_runs_the_dry_grid_then_the_wet_ones() {
+    let doe = Doe::vehicle_surfaces(1.2);
+    let c = doe.conditions();
+    let dry = c.iter().take_while(|c| c.friction == rig::REFERENCE_SURFACE).count();
+    assert_eq!(dry, 10 * 8 * 21 * 5);
+    assert_eq!(c.len(), dry + rig::WET_SURFACES.len() * 5 * 4 * 21 * 3);
+    for mu in rig::WET_SURFACES {
+        assert_eq!(c.iter().filter(|c| c.friction == mu).count(), 5 * 4 * 21 * 3);
+    }
+    let max = |f: fn(&rig::RigCondition) -> f64| c.iter().map(f).fold(0.0, f64::max);
+    assert_eq!((max(|c| c.speed_kmh), max(|c| c.fz), max(|c| c.alpha_deg)), (130.0, 3000.0, 10.0));
+    let mid = doe.midpoints().conditions();
+    let wet_mid = 0.5 * (rig::WET_SURFACES[0] + rig::WET_SURFACES[1]);
+    assert!(mid.iter().all(|c| c.friction == rig::REFERENCE_SURFACE || c.friction == wet_mid));
+    // The calibration's own DOE stays on the reference surface.
+    assert!(Doe::vehicle(1.2).conditions().iter().all(|c| c.friction == rig::REFERENCE_SURFACE));
+}
+
 /// A rig CSV without the `friction` column (written before the rig had
 /// surfaces) reads as the reference surface.
 #[test]
 fn a_rig_csv_without_friction_is_the_reference_surface() {
     let vehicle = default_vehicle_path();
-    let model = VehicleModel::load(&vehicle).unwrap();
-    let sensor = sensor_config(&vehicle, &model.config.sensor, None).unwrap();
+    let file = VehicleFile::load(&vehicle).unwrap();
+    let sensor = sensor_config(&vehicle, &file.sensor, None).unwrap();
+    let model = &file.vehicle;
     let doe = Doe { pressure_bar: vec![1.2], fz: vec![1000.0], speed_kmh: vec![30.0], ..Doe::seed() };
     let rows = rig::run_doe(&model.front_tire, &sensor, &doe, &RigSettings::default(), None);
     let text = rig::to_csv(&rows);
