@@ -28,6 +28,50 @@ pub struct BenchArgs {
     /// `fuzzylite` command is installed) and `estimator_load_s`.
     #[arg(long)]
     pub json: bool,
+    /// The benchmark guard: after the figures, compare each ratio with its target (docs/speed.md,
+    /// issue 24: `loop_over_vehicle` ≤ 1.5, `startup_share` ≤ 0.05, `process_over_loop` ≤ 1.2,
+    /// `fuzzy_over_fuzzylite` ≥ 100) and exit with code 1 when one is missed. A target whose figure
+    /// this run did not measure (`--only`, no `fuzzylite` installed) is reported as not measured.
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// A speed target of issue 24, as a ratio measured in one bench run.
+pub struct Target {
+    pub key: &'static str,
+    /// True: the figure must be at most `limit`; false: at least.
+    pub at_most: bool,
+    pub limit: f64,
+}
+
+/// The targets `--check` holds the figures to.
+pub const TARGETS: [Target; 4] = [
+    Target { key: "loop_over_vehicle", at_most: true, limit: 1.5 },
+    Target { key: "startup_share", at_most: true, limit: 0.05 },
+    Target { key: "process_over_loop", at_most: true, limit: 1.2 },
+    Target { key: "fuzzy_over_fuzzylite", at_most: false, limit: 100.0 },
+];
+
+/// One line per target (met, missed, or not measured) and whether every
+/// measured target was met.
+pub fn check_targets(figures: &serde_json::Map<String, serde_json::Value>) -> (Vec<String>, bool) {
+    let mut all_met = true;
+    let lines = TARGETS
+        .iter()
+        .map(|t| {
+            let (op, bound) = if t.at_most { ("≤", "at most") } else { ("≥", "at least") };
+            match figures.get(t.key).and_then(serde_json::Value::as_f64) {
+                None => format!("{}: not measured in this run (target {op} {})", t.key, t.limit),
+                Some(v) => {
+                    let met = if t.at_most { v <= t.limit } else { v >= t.limit };
+                    all_met &= met;
+                    let verdict = if met { "met" } else { "MISSED" };
+                    format!("{}: {v:.3}, target {bound} {}: {verdict}", t.key, t.limit)
+                }
+            }
+        })
+        .collect();
+    (lines, all_met)
 }
 
 /// The bench's output: text lines, and the figures a script reads (`--json`).
@@ -137,6 +181,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let dlc80 = Scenario::load(&default_vehicle_path(), &maneuver_path("dlc"), Some(80.0), 1, None)?;
     let startup = t0.elapsed().as_secs_f64();
     rep.figure("startup_s", startup);
+    // The same load again: the estimator's blocks now come from the
+    // process's cache, so this is start-up without them (vehicle, tires,
+    // maneuver, sensor configuration, the trends' file check).
+    let t1 = Instant::now();
+    let again = Scenario::load(&default_vehicle_path(), &maneuver_path("dlc"), Some(80.0), 1, None)?;
+    let startup_cached = t1.elapsed().as_secs_f64();
+    drop(again);
+    rep.figure("startup_cached_s", startup_cached);
     rep.line(format!(
         "# itire bench ({} logical cores)\n",
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -279,11 +331,15 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                     rep.figure("process_over_loop", process / t);
                     rep.line(format!(
                         "    the whole `itire run dlc --speed-kmh 80` process: {:.0} ms ({:.2}× the loop); start-up \
-                         (vehicle, tires, sensor, estimator) {:.0} ms, {:.1} % of start-up and loop",
+                         (vehicle, tires, sensor, estimator) {:.0} ms, {:.1} % of start-up and loop, of which \
+                         {:.1} ms without the estimator's blocks; the process beyond start-up and loop (exec, \
+                         output, exit, waits for a core) {:.0} ms",
                         process * 1e3,
                         process / t,
                         startup * 1e3,
-                        100.0 * startup / (startup + t)
+                        100.0 * startup / (startup + t),
+                        startup_cached * 1e3,
+                        (process - startup - t) * 1e3
                     ))?;
                 }
             }
@@ -302,6 +358,21 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             if let Some(p) = timed.phase_times {
                 let ms = |x: f64| x / duration * 1e3;
                 let total = p.maneuver + p.vehicle + p.sensors + p.estimator + p.rest;
+                if m == "dlc" {
+                    // Floors of loop_over_vehicle: the loop without its sensor
+                    // chains, and without sensor chains and estimator, from the
+                    // run's own phase shares.
+                    let no_sensors = ratio * (1.0 - p.sensors / total);
+                    let no_node = ratio * (1.0 - (p.sensors + p.estimator) / total);
+                    rep.figure("sensors_share", p.sensors / total);
+                    rep.figure("estimator_share", p.estimator / total);
+                    rep.figure("loop_over_vehicle_without_sensors", no_sensors);
+                    rep.figure("loop_over_vehicle_without_sensors_estimator", no_node);
+                    rep.line(format!(
+                        "    floors of the {ratio:.2}× the vehicle alone, from these shares: without the sensor chains \
+                         {no_sensors:.2}×, without sensor chains and estimator {no_node:.2}×"
+                    ))?;
+                }
                 rep.line(format!(
                     "    per simulated second, timed inside the run: {:.1} ms = vehicle {:.1} + sensor chains {:.1} \
                      + estimator {:.2} + maneuver {:.2} + scoring and the rest {:.2} (300× leaves 3.3 ms)",
@@ -353,7 +424,60 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let text = serde_json::to_string_pretty(&rep.figures).map_err(|e| Error::Other(e.to_string()))?;
         crate::outln!("{text}")?;
     }
+    if a.check {
+        let (lines, all_met) = check_targets(&rep.figures);
+        // The verdict goes where the text goes (standard error with --json).
+        rep.line(format!("\ntargets (issue 24):\n  {}", lines.join("\n  ")))?;
+        if !all_met {
+            let missed: Vec<&str> =
+                lines.iter().filter(|l| l.ends_with("MISSED")).map(String::as_str).collect();
+            return Err(Error::Gate(format!("bench targets missed: {}", missed.join("; "))));
+        }
+    }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn figures(pairs: &[(&str, f64)]) -> serde_json::Map<String, serde_json::Value> {
+        pairs.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect()
+    }
+
+    #[test]
+    fn check_holds_each_ratio_to_its_target() {
+        let met = figures(&[
+            ("loop_over_vehicle", 1.5),
+            ("startup_share", 0.04),
+            ("process_over_loop", 1.1),
+            ("fuzzy_over_fuzzylite", 100.0),
+        ]);
+        let (lines, ok) = check_targets(&met);
+        assert!(ok, "{lines:?}");
+        assert_eq!(lines.len(), TARGETS.len());
+        for (key, v) in [
+            ("loop_over_vehicle", 1.51),
+            ("startup_share", 0.2),
+            ("process_over_loop", 1.3),
+            ("fuzzy_over_fuzzylite", 99.0),
+        ] {
+            let mut f = met.clone();
+            f.insert(key.into(), serde_json::json!(v));
+            let (lines, ok) = check_targets(&f);
+            assert!(!ok, "{key} = {v} passed");
+            let missed: Vec<_> = lines.iter().filter(|l| l.ends_with("MISSED")).collect();
+            assert_eq!(missed.len(), 1, "{lines:?}");
+            assert!(missed[0].starts_with(key), "{missed:?}");
+        }
+    }
+
+    #[test]
+    fn check_skips_what_was_not_measured() {
+        let (lines, ok) = check_targets(&figures(&[("loop_over_vehicle", 1.2)]));
+        assert!(ok);
+        assert_eq!(lines.iter().filter(|l| l.contains("not measured")).count(), TARGETS.len() - 1);
+    }
 }
 
 /// ns per inference of `engine` in `fuzzylite benchmark` (the Debian CLI at

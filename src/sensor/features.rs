@@ -246,7 +246,7 @@ impl Extractor {
                 continue;
             }
             for k in 0..n {
-                self.ctx.push_station(st, ts[k], encs[k], samples, stride, k, out);
+                self.ctx.push_station(st, ts[k], encs[k], ka, samples, stride, k, out);
             }
         }
     }
@@ -260,6 +260,7 @@ impl Context {
         st: &mut Station,
         t: f64,
         enc: f64,
+        revolution_hint: f64,
         samples: &[DaqSample],
         stride: usize,
         k: usize,
@@ -267,8 +268,16 @@ impl Context {
     ) {
         let (cfg_search, w0, w1, half) = self.angles;
         let big = enc + st.phi;
-        let kf = fast_floor((big + PI) * (1.0 / TAU));
-        let kp = kf as i64;
+        // The revolution number: within a block mostly the block's first
+        // (`revolution_hint`), which two comparisons confirm without the two
+        // saturating float-integer conversions of the floor.
+        let q = (big + PI) * (1.0 / TAU);
+        let (kf, kp) = if q >= revolution_hint && q < revolution_hint + 1.0 {
+            (revolution_hint, revolution_hint as i64)
+        } else {
+            let kf = fast_floor(q);
+            (kf, kf as i64)
+        };
         let th = big - TAU * kf;
         let dth = th - st.prev_th;
         // The automatic threshold is never below 300 µε: test cheaply first.

@@ -336,15 +336,6 @@ impl IntelligentTire {
         std::mem::take(&mut self.tap)
     }
 
-    #[inline]
-    fn encoder(&self, psi: f64) -> f64 {
-        if self.encoder_counts == 0 {
-            return psi;
-        }
-        let (counts_per_rad, rad_per_count) = self.encoder_scale;
-        (strain::fast_floor(psi * counts_per_rad) + 0.5) * rad_per_count
-    }
-
     /// Synthesizes and samples every gauge over (prev.t, next.t] at the sample
     /// rate, interpolating the TireState linearly (spin angle too) across the
     /// step, runs the feature extractor and appends every passage that closed
@@ -474,17 +465,22 @@ impl IntelligentTire {
                 );
             }
             {
-                let mut ctr = self.dec_ctr;
+                // Locals: the stores into the buffers cannot then alias the
+                // encoder's constants (re-read from `self` per sample before).
+                let (ctr0, dt_syn) = (self.dec_ctr, self.dt_syn);
+                let (counts, scale) = (self.encoder_counts, self.encoder_scale);
+                let (block_t, block_enc) = (&mut self.block_t[..n_outputs], &mut self.block_enc[..n_outputs]);
+                let mut ctr = ctr0;
                 let mut k = 0;
                 for j in 0..n {
                     ctr += 1;
                     if ctr == dec {
                         ctr = 0;
-                        let t = t_first + j as f64 * self.dt_syn;
+                        let t = t_first + j as f64 * dt_syn;
                         let w = w_first + j as f64 * dw;
-                        self.block_t[k] = t;
+                        block_t[k] = t;
                         // The encoder reads the spin angle; align it with the delayed signal.
-                        self.block_enc[k] = self.encoder(psi0 + dpsi * w) - (om0 + dom * w) * gd;
+                        block_enc[k] = encoder_angle(counts, scale, psi0 + dpsi * w) - (om0 + dom * w) * gd;
                         k += 1;
                     }
                 }
@@ -507,6 +503,17 @@ impl IntelligentTire {
             }
         }
     }
+}
+
+/// The encoder's reading of spin angle `psi`: the middle of its count
+/// (`counts` per revolution, `scale` = (counts/rad, rad/count); 0 counts: exact).
+#[inline(always)]
+fn encoder_angle(counts: u32, scale: (f64, f64), psi: f64) -> f64 {
+    if counts == 0 {
+        return psi;
+    }
+    let (counts_per_rad, rad_per_count) = scale;
+    (strain::fast_floor(psi * counts_per_rad) + 0.5) * rad_per_count
 }
 
 /// Synthesis samples per processing block.
