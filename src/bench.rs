@@ -143,23 +143,41 @@ fn peak_rss_mib() -> Option<f64> {
 /// 10 s of driving the car alone (no sensors) at the default 1 ms step: a
 /// 0.5 Hz steering sine at 80 km/h. Returns the wall time \[s].
 pub fn vehicle_10s(model: &VehicleModel) -> Result<f64> {
-    let mut err = None;
-    let (t, _) = best_of(3, || {
+    vehicle_10s_clock(model, true)
+}
+
+/// [`vehicle_10s`] on the wall clock (`wall`) or this thread's CPU time.
+fn vehicle_10s_clock(model: &VehicleModel, wall: bool) -> Result<f64> {
+    let drive = || {
         let mut car = Vehicle::new(model.clone(), 1e-3);
         car.reset(0.0, 0.0, 0.0, 80.0 / 3.6);
         for i in 0..10_000 {
             let t = i as f64 * 1e-3;
             let sw = 0.3 * (std::f64::consts::TAU * 0.5 * t).sin();
             if let Err(e) = car.step(Controls { steer_sw: sw, throttle: 0.1, brake: 0.0 }) {
-                err = Some(e);
-                break;
+                return Some(e);
             }
         }
-    });
-    match err {
+        None
+    };
+    let (t, failed) = if wall { best_of(3, drive) } else { best_cpu_of(3, drive) };
+    match failed {
         Some(e) => Err(e),
         None => Ok(t),
     }
+}
+
+/// CPU time [s] (user + system, every thread) of this process's children
+/// that have been waited for (Linux `/proc/self/stat`, in clock ticks of
+/// 10 ms), if known.
+fn children_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which may hold spaces) in parentheses:
+    // cutime and cstime are the 16th and 17th fields of the line.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(13)?.parse::<f64>().ok()? + fields.get(14)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 /// The benchmarks `--only` can name.
@@ -194,11 +212,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     ))?;
     let mut vehicle_rtf = None;
+    // The vehicle's CPU time for its 10 s [s], for the load-robust ratios.
+    let mut vehicle_cpu: Option<f64> = None;
     if want("vehicle") || want("run") {
         let model = VehicleFile::load(&default_vehicle_path())?.vehicle;
         let t = vehicle_10s(&model)?;
         vehicle_rtf = Some(10.0 / t);
         rep.figure("vehicle_rtf", 10.0 / t);
+        vehicle_cpu = Some(vehicle_10s_clock(&model, false)?);
         rep.line(format!(
             "vehicle alone, 10 s of driving at 1 ms: {:.1} ms wall, {:.0}× real time",
             t * 1e3,
@@ -326,9 +347,20 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             if m == "dlc" {
                 rep.figure("loop_over_vehicle", ratio);
                 rep.figure("startup_share", startup / (startup + t));
-                if let Some(process) = time_process_dlc80()? {
+                // The same ratios on CPU time: what a busy machine's waits for
+                // a core do not inflate (the wall-clock figures are the targets).
+                let (loop_cpu, _) = best_cpu_of(a.repeat, || cosim::run(&s, options()).map(|_| ()));
+                rep.figure("dlc80_loop_cpu_s", loop_cpu);
+                if let Some(v) = vehicle_cpu {
+                    rep.figure("loop_over_vehicle_cpu", (loop_cpu / duration) / (v / 10.0));
+                }
+                if let Some((process, process_cpu)) = time_process_dlc80()? {
                     rep.figure("process_dlc80_s", process);
                     rep.figure("process_over_loop", process / t);
+                    if let Some(cpu) = process_cpu {
+                        rep.figure("process_dlc80_cpu_s", cpu);
+                        rep.figure("process_over_loop_cpu", cpu / loop_cpu);
+                    }
                     rep.line(format!(
                         "    the whole `itire run dlc --speed-kmh 80` process: {:.0} ms ({:.2}× the loop); start-up \
                          (vehicle, tires, sensor, estimator) {:.0} ms, {:.1} % of start-up and loop, of which \
@@ -523,14 +555,17 @@ fn fuzzylite_ns(engine: &crate::estimator::fuzzy::Engine) -> Result<Option<f64>>
 }
 
 /// Wall time of a whole `itire run dlc --speed-kmh 80 --json` process (this
-/// executable), the best of three; None when this is not the `itire` binary.
-fn time_process_dlc80() -> Result<Option<f64>> {
+/// executable), the best of three, and its CPU time (every thread, the best
+/// of three; None where unknown); None when this is not the `itire` binary.
+fn time_process_dlc80() -> Result<Option<(f64, Option<f64>)>> {
     let exe = std::env::current_exe().map_err(|e| Error::Other(format!("cannot find this program: {e}")))?;
     if exe.file_stem().and_then(|s| s.to_str()) != Some("itire") {
         return Ok(None);
     }
     let mut best = f64::INFINITY;
+    let mut best_cpu: Option<f64> = None;
     for _ in 0..3 {
+        let c0 = children_cpu_s();
         let t0 = Instant::now();
         let status = std::process::Command::new(&exe)
             .args(["run", "dlc", "--speed-kmh", "80", "--json"])
@@ -542,8 +577,11 @@ fn time_process_dlc80() -> Result<Option<f64>> {
             return Err(Error::Other(format!("`{} run dlc --speed-kmh 80` failed: {status}", exe.display())));
         }
         best = best.min(t0.elapsed().as_secs_f64());
+        if let (Some(a), Some(b)) = (c0, children_cpu_s()) {
+            best_cpu = Some(best_cpu.map_or(b - a, |c| c.min(b - a)));
+        }
     }
-    Ok(Some(best))
+    Ok(Some((best, best_cpu)))
 }
 
 /// `itire replay` of a run's own `timeseries.csv` against the same run in
