@@ -469,49 +469,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn figures(pairs: &[(&str, f64)]) -> serde_json::Map<String, serde_json::Value> {
-        pairs.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect()
-    }
-
-    #[test]
-    fn check_holds_each_ratio_to_its_target() {
-        let met = figures(&[
-            ("loop_over_vehicle", 1.5),
-            ("startup_share", 0.04),
-            ("process_over_loop", 1.1),
-            ("fuzzy_over_fuzzylite", 100.0),
-        ]);
-        let (lines, ok) = check_targets(&met);
-        assert!(ok, "{lines:?}");
-        assert_eq!(lines.len(), TARGETS.len());
-        for (key, v) in [
-            ("loop_over_vehicle", 1.51),
-            ("startup_share", 0.2),
-            ("process_over_loop", 1.3),
-            ("fuzzy_over_fuzzylite", 99.0),
-        ] {
-            let mut f = met.clone();
-            f.insert(key.into(), serde_json::json!(v));
-            let (lines, ok) = check_targets(&f);
-            assert!(!ok, "{key} = {v} passed");
-            let missed: Vec<_> = lines.iter().filter(|l| l.ends_with("MISSED")).collect();
-            assert_eq!(missed.len(), 1, "{lines:?}");
-            assert!(missed[0].starts_with(key), "{missed:?}");
-        }
-    }
-
-    #[test]
-    fn check_skips_what_was_not_measured() {
-        let (lines, ok) = check_targets(&figures(&[("loop_over_vehicle", 1.2)]));
-        assert!(ok);
-        assert_eq!(lines.iter().filter(|l| l.contains("not measured")).count(), TARGETS.len() - 1);
-    }
-}
-
 /// ns per inference of `engine` in `fuzzylite benchmark` (the Debian CLI at
 /// its defaults: the block exported to .fll as it is, a Takagi–Sugeno
 /// weighted average), on 500 uniform random rows; None without fuzzylite.
@@ -638,4 +595,47 @@ fn bench_replay(rep: &Report, repeat: usize) -> Result<()> {
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn figures(pairs: &[(&str, f64)]) -> serde_json::Map<String, serde_json::Value> {
+        pairs.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect()
+    }
+
+    #[test]
+    fn check_holds_each_ratio_to_its_target() {
+        let met = figures(&[
+            ("loop_over_vehicle", 1.5),
+            ("startup_share", 0.04),
+            ("process_over_loop", 1.1),
+            ("fuzzy_over_fuzzylite", 100.0),
+        ]);
+        let (lines, ok) = check_targets(&met);
+        assert!(ok, "{lines:?}");
+        assert_eq!(lines.len(), TARGETS.len());
+        for (key, v) in [
+            ("loop_over_vehicle", 1.51),
+            ("startup_share", 0.2),
+            ("process_over_loop", 1.3),
+            ("fuzzy_over_fuzzylite", 99.0),
+        ] {
+            let mut f = met.clone();
+            f.insert(key.into(), serde_json::json!(v));
+            let (lines, ok) = check_targets(&f);
+            assert!(!ok, "{key} = {v} passed");
+            let missed: Vec<_> = lines.iter().filter(|l| l.ends_with("MISSED")).collect();
+            assert_eq!(missed.len(), 1, "{lines:?}");
+            assert!(missed[0].starts_with(key), "{missed:?}");
+        }
+    }
+
+    #[test]
+    fn check_skips_what_was_not_measured() {
+        let (lines, ok) = check_targets(&figures(&[("loop_over_vehicle", 1.2)]));
+        assert!(ok);
+        assert_eq!(lines.iter().filter(|l| l.contains("not measured")).count(), TARGETS.len() - 1);
+    }
 }
