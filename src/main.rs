@@ -19,7 +19,7 @@ extracts the seed paper's eight features per passage and runs the calibrated cas
 the loop. `itire sweep` reproduces the seed's Tables 1 and 3.",
     after_long_help = "Exit codes (docs/exit-codes.md):
   0    success
-  1    an accuracy gate failed (`--gate`)
+  1    an accuracy gate failed (`--gate`), or a speed target was missed (`bench --check`)
   2    bad input: a file or command-line value (the message names file, line, field)
   3    the simulation blew up (non-finite state, rollover, an output that is not finite)
   4    an output could not be written (full disk, failed standard output)

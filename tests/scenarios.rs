@@ -169,6 +169,21 @@ fn unusable_command_lines_are_refused_before_running() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `bench --check` reports every issue-24 target; one whose figure the run
+/// did not measure (here: only the Magic Formula timing) is not a failure.
+/// (The verdicts themselves: `bench::tests`; no test times anything.)
+#[test]
+fn bench_check_reports_the_targets() {
+    let out = itire(&["bench", "--only", "tire", "--check", "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    for key in ["loop_over_vehicle", "startup_share", "process_over_loop", "fuzzy_over_fuzzylite"] {
+        assert!(err.contains(&format!("{key}: not measured in this run")), "{key}: {err}");
+    }
+    let figures: serde_json::Value = serde_json::from_slice(&out.stdout).expect("bench --json prints JSON");
+    assert!(figures["startup_s"].as_f64().is_some_and(|s| s > 0.0), "{figures}");
+}
+
 /// The safety stop catches a stuck run, not a slow one: a DLC at the
 /// lowest entry speed takes 155 s, and finishes.
 #[test]
