@@ -364,14 +364,15 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                     rep.line(format!(
                         "    the whole `itire run dlc --speed-kmh 80` process: {:.0} ms ({:.2}× the loop); start-up \
                          (vehicle, tires, sensor, estimator) {:.0} ms, {:.1} % of start-up and loop, of which \
-                         {:.1} ms without the estimator's blocks; the process beyond start-up and loop (exec, \
-                         output, exit, waits for a core) {:.0} ms",
+                         {:.1} ms without the estimator's blocks; on CPU time the process {} ms (every thread), the \
+                         loop {:.0} ms",
                         process * 1e3,
                         process / t,
                         startup * 1e3,
                         100.0 * startup / (startup + t),
                         startup_cached * 1e3,
-                        (process - startup - t) * 1e3
+                        process_cpu.map_or("–".to_string(), |c| format!("{:.0}", c * 1e3)),
+                        loop_cpu * 1e3
                     ))?;
                 }
             }
