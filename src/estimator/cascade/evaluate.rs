@@ -83,33 +83,28 @@ impl Cascade {
         let manifest: Manifest = serde_json::from_str(&text)
             .map_err(|e| InputError::new(&path, format!("not a cascade manifest: {e}")).at_line(e.line()))?;
         manifest.validate().map_err(|(field, m)| InputError::new(&path, m).field(field))?;
-        // The blocks parse in parallel (a learned block is ~0.7 MB of text).
+        // The blocks parse and compile in parallel (a learned block is ~0.7 MB
+        // of text); the readers validate them, so they compile unchecked.
         use rayon::prelude::*;
-        let defs = manifest
-            .blocks
-            .par_iter()
-            .map(|b| fuzzy::read_def(&dir.join(&b.file)))
-            .collect::<Result<Vec<_>>>()?;
-        for (b, def) in manifest.blocks.iter().zip(&defs) {
-            if def.inputs.len() != b.def.inputs.len() || def.outputs.len() != 1 {
-                let m = format!(
-                    "the engine has {} inputs and {} outputs; {} says {} inputs ({}) and 1 output",
-                    def.inputs.len(),
-                    def.outputs.len(),
-                    path.display(),
-                    b.def.inputs.len(),
-                    b.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
-                );
-                return Err(InputError::new(dir.join(&b.file), m).into());
-            }
-        }
-        // A block that does not compile is its file's error.
         let engines = manifest
             .blocks
-            .iter()
-            .zip(defs)
-            .map(|(b, def)| Engine::new(def).map_err(|e| InputError::new(dir.join(&b.file), e.0)))
-            .collect::<Result<Vec<_>, _>>()?;
+            .par_iter()
+            .map(|b| {
+                let def = fuzzy::read_def(&dir.join(&b.file))?;
+                if def.inputs.len() != b.def.inputs.len() || def.outputs.len() != 1 {
+                    let m = format!(
+                        "the engine has {} inputs and {} outputs; {} says {} inputs ({}) and 1 output",
+                        def.inputs.len(),
+                        def.outputs.len(),
+                        path.display(),
+                        b.def.inputs.len(),
+                        b.def.inputs.iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
+                    );
+                    return Err(InputError::new(dir.join(&b.file), m).into());
+                }
+                Ok(Engine::compile(def))
+            })
+            .collect::<Result<Vec<_>>>()?;
         Cascade::from_engines(manifest, engines)
     }
 

@@ -183,6 +183,14 @@ pub struct Scratch {
 impl Engine {
     pub fn new(def: EngineDef) -> Result<Engine, InvalidEngine> {
         def.validate().map_err(InvalidEngine)?;
+        Ok(Self::compile(def))
+    }
+
+    /// Compiles a definition [`EngineDef::validate`] has accepted: what
+    /// [`super::read_def`] returns (the `.fis` and `.fll` readers validate
+    /// what they parse, for their messages), so a loaded block is not
+    /// validated twice (a quarter of compiling a learned block).
+    pub(crate) fn compile(def: EngineDef) -> Engine {
         let mut in_off = vec![0];
         for v in &def.inputs {
             in_off.push(in_off.last().unwrap() + v.terms.len());
@@ -240,7 +248,7 @@ impl Engine {
         if let Some(t) = table.as_mut() {
             t.single = single_rules(t, &weights, &cons_start, &cons);
         }
-        Ok(Engine {
+        Engine {
             def,
             table,
             in_lin,
@@ -255,7 +263,7 @@ impl Engine {
             cons_start,
             cons,
             n_consequents,
-        })
+        }
     }
 
     /// Like `new` but always scanning every rule (reference for the table

@@ -58,7 +58,8 @@ impl Format {
     }
 }
 
-/// Reads a `.fis` or `.fll` file into a definition.
+/// Reads a `.fis` or `.fll` file into a definition, validated
+/// ([`EngineDef::validate`]).
 pub fn read_def(path: &Path) -> crate::Result<EngineDef> {
     match Format::of(path)? {
         Format::Fis => fis::read(path),
@@ -68,8 +69,7 @@ pub fn read_def(path: &Path) -> crate::Result<EngineDef> {
 
 /// Reads and compiles a `.fis` or `.fll` file.
 pub fn load(path: &Path) -> crate::Result<Engine> {
-    let def = read_def(path)?;
-    Engine::new(def).map_err(|e| InputError::new(path, e.0).into())
+    Ok(Engine::compile(read_def(path)?))
 }
 
 /// Writes `def` as `.fis` or `.fll` (by extension, atomically). `resolution`
