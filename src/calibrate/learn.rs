@@ -11,6 +11,7 @@ use crate::estimator::cascade::{
     Architecture, BlockDef, BlockManifest, Cascade, MANIFEST_FORMAT, Manifest, Range, Source, block_stem,
     offset_of, prepare,
 };
+use crate::estimator::first_order::{FirstOrderSettings, fit_first_order};
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::metrics::ErrorAccumulator;
@@ -39,6 +40,9 @@ pub struct BlockPlan {
     /// the forces, whose curve against α the road's friction bends, learned
     /// on every surface came out ~10× worse on the dry road (docs/estimator.md).
     pub reference_surface_only: bool,
+    /// A first-order block on a coarse grid (`crate::compact`) instead of
+    /// Wang–Mendel and the zero-order consequent fit.
+    pub first_order: Option<FirstOrderSettings>,
 }
 
 /// The blocks to learn and the learning options.
@@ -73,6 +77,7 @@ impl CascadeSettings {
                 peaks_above_offset,
                 free_rolling_only,
                 below_peak_only,
+                first_order: None,
             };
         let blocks = architecture.blocks().into_iter();
         let blocks = match architecture {
@@ -260,28 +265,38 @@ pub fn learn_cascade(
         let ys: Vec<f64> = train.iter().map(|r| output_range.normalize(truth_of(r, def.output))).collect();
         let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
         let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
-        let ls = LearnSettings {
-            input_terms: plan.input_terms.clone(),
-            output_terms: plan.output_terms,
-            conflict: ConflictPolicy::WeightedAverage,
-            coverage: CoveragePolicy::NearestCell,
+        // (engine, output terms, rules learned from data, rules filled)
+        let (mut engine_def, output_terms, rules_learned, rules_filled) = match &plan.first_order {
+            Some(fo) => {
+                let d = fit_first_order(&name_refs, def.output.name(), &refs, &ys, fo)?;
+                let n = d.rules.len();
+                (d, 0, n, 0)
+            }
+            None => {
+                let ls = LearnSettings {
+                    input_terms: plan.input_terms.clone(),
+                    output_terms: plan.output_terms,
+                    conflict: ConflictPolicy::WeightedAverage,
+                    coverage: CoveragePolicy::NearestCell,
+                };
+                let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
+                let mut d = learned.engine.def().clone();
+                if settings.fit_consequents {
+                    d = fit_consequents(&d, &ls.input_terms, &cols, &ys, RIDGE, settings.smoothness)?;
+                }
+                (d, ls.output_terms, learned.stats.rules_from_data, learned.stats.rules_filled)
+            }
         };
-        let learned = wang_mendel_columns(&name_refs, def.output.name(), &refs, &ys, &ls)?;
-        let mut engine_def = learned.engine.def().clone();
-        if settings.fit_consequents {
-            engine_def =
-                fit_consequents(&engine_def, &ls.input_terms, &cols, &ys, RIDGE, settings.smoothness)?;
-        }
         engine_def.name = format!("{stem}_block");
         blocks.push(BlockManifest {
             def: def.clone(),
             file: format!("{stem}.fis"),
             input_ranges,
             output_range,
-            input_terms: ls.input_terms.clone(),
-            output_terms: ls.output_terms,
-            rules_learned: learned.stats.rules_from_data,
-            rules_filled: learned.stats.rules_filled,
+            input_terms: plan.input_terms.clone(),
+            output_terms,
+            rules_learned,
+            rules_filled,
             seed_rules: seed_rules(def.output),
             peaks_above_offset: relative,
         });

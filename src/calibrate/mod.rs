@@ -94,6 +94,9 @@ pub struct CalibrateArgs {
     /// Block structure to learn (default: the vehicle file's `[estimator] cascade`, else `seed`).
     #[arg(long, value_enum)]
     pub cascade: Option<Architecture>,
+    /// Rule bases to learn.
+    #[arg(long, value_enum, default_value_t = crate::compact::RuleBase::default())]
+    pub rule_base: crate::compact::RuleBase,
     /// Only fit the rig's feature trends (what `--protocol seed` reads) and
     /// write `trends.json` into each axle's estimator folder, leaving the
     /// estimator's own files as they are.
@@ -209,7 +212,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             .cascade
             .or_else(|| file.estimator.as_ref().map(|e| e.cascade_for(&sensor.preset)))
             .unwrap_or_default();
-        let settings = CascadeSettings::new(architecture);
+        let settings = crate::compact::settings_for(a.rule_base, architecture);
         let mut learned = learn_cascade(&rows, &settings, a.seed, doe_json, &sensor.preset)?;
         // Conditions between the learning levels, with their own noise.
         let off_grid = match &rig_csvs {

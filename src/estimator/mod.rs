@@ -6,6 +6,7 @@ pub mod align;
 pub mod baseline;
 pub mod cascade;
 pub mod cli;
+pub mod first_order;
 pub mod fuzzy;
 pub mod learn;
 pub mod nowcast;

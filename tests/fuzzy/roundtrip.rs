@@ -85,3 +85,72 @@ fn files_round_trip_through_save_and_load_and_convert() {
     let text = std::fs::read_to_string(&p_fll).unwrap();
     assert!(text.contains("0.3333333333333333") || text.contains("0.33333333333333"), "{text}");
 }
+
+/// A first-order Takagi–Sugeno block (MATLAB `linear`, fuzzylite `Linear`
+/// terms) fitted on a non-uniform grid, its coefficients made awkward
+/// (thirds), survives both formats bit for bit.
+#[test]
+fn first_order_blocks_round_trip() {
+    use itire::estimator::first_order::{FirstOrderSettings, fit_first_order};
+    use itire::estimator::fuzzy::{Mf, Term};
+    let rows = uniform_rows(3000, 31);
+    let cols: Vec<Vec<f64>> = (0..4).map(|i| rows.iter().map(|r| r.0[i] * r.0[i].abs()).collect()).collect();
+    let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
+    let ys: Vec<f64> = rows.iter().map(|r| r.1).collect();
+    let settings = FirstOrderSettings {
+        terms: vec![4, 3, 5, 4],
+        linear: true,
+        quantile_share: 0.3,
+        curvature_share: 0.3,
+        smoothness: 1e-3,
+        gradient_smoothness: 1e-3,
+        ridge: 1e-8,
+        gradient_ridge: 0.0,
+        flatness: 0.0,
+    };
+    let mut def = fit_first_order(&["a", "b", "c", "d"], "y", &refs, &ys, &settings).unwrap();
+    for t in &mut def.outputs[0].terms {
+        let Mf::Linear(f) = t.mf else { panic!("{}: not linear", t.name) };
+        let thirds: Vec<f64> = f.coefficients().iter().map(|c| c / 3.0).collect();
+        *t = Term::linear(t.name.clone(), &thirds).unwrap();
+    }
+    let fis_text = fis::to_string(&def).unwrap();
+    assert!(fis_text.contains("'linear',["), "{fis_text}");
+    let back = fis::parse(&fis_text, Path::new("rt.fis")).unwrap();
+    assert_eq!(back, def, "definition changed through FIS");
+    assert_same_outputs(&Engine::new(def.clone()).unwrap(), &Engine::new(back).unwrap(), "first order, FIS");
+    let fll_text = fll::to_string(&def, 100).unwrap();
+    assert!(fll_text.contains(" Linear "), "{fll_text}");
+    let back = fll::parse(&fll_text, Path::new("rt.fll")).unwrap();
+    assert_eq!(back, def, "definition changed through FLL");
+    assert_same_outputs(&Engine::new(def).unwrap(), &Engine::new(back).unwrap(), "first order, FLL");
+}
+
+/// The first-order fit reproduces what its form represents exactly (and its
+/// penalty leaves free): a multilinear function comes back to the
+/// coefficients' rounding, on a non-uniform grid.
+#[test]
+fn a_first_order_fit_reproduces_a_function_of_its_form() {
+    use itire::estimator::first_order::{FirstOrderSettings, fit_first_order};
+    let mut r = Rng(5);
+    let xs: Vec<[f64; 2]> = (0..4000).map(|_| [r.sym(), r.sym()]).collect();
+    let f = |x: &[f64; 2]| 0.3 * x[0] - 0.2 * x[0] * x[1] + 0.1;
+    let cols: Vec<Vec<f64>> = (0..2).map(|i| xs.iter().map(|x| x[i]).collect()).collect();
+    let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
+    let ys: Vec<f64> = xs.iter().map(f).collect();
+    let settings = FirstOrderSettings {
+        terms: vec![5, 3],
+        linear: true,
+        quantile_share: 0.3,
+        curvature_share: 0.3,
+        smoothness: 1e-3,
+        gradient_smoothness: 1e-3,
+        ridge: 1e-10,
+        gradient_ridge: 0.0,
+        flatness: 0.0,
+    };
+    let engine = Engine::new(fit_first_order(&["a", "b"], "y", &refs, &ys, &settings).unwrap()).unwrap();
+    let mut s = engine.scratch();
+    let worst = xs.iter().map(|x| (engine.eval1(x, &mut s) - f(x)).abs()).fold(0.0, f64::max);
+    assert!(worst < 1e-5, "worst error {worst:e}");
+}

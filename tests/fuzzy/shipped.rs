@@ -221,3 +221,54 @@ fn a_clipped_product_sum_mamdani_block_has_an_exact_sugeno_twin() {
     println!("clipped Mamdani (ours, exact) vs fuzzylite on the twin: {worst:.1e} of the range");
     assert!(worst <= 1e-6, "{worst:e}");
 }
+
+/// `itire calibrate --rule-base compact` gives an estimator that fits a tire
+/// module: every block at most `MAX_RULES_PER_BLOCK` rules, every axle's
+/// folder (blocks, manifest, trends: everything the estimator reads) at most
+/// `MAX_AXLE_BYTES`; and fuzzylite evaluates its blocks (linear and constant
+/// consequents) to itire's values.
+#[test]
+fn a_compact_calibration_fits_a_tire_module() {
+    use itire::compact::{MAX_AXLE_BYTES, MAX_RULES_PER_BLOCK};
+    let out = tmp_dir("fuzzy_compact_calibration");
+    let status = Command::new(env!("CARGO_BIN_EXE_itire"))
+        .args(["calibrate", "--rule-base", "compact", "--out", out.to_str().unwrap()])
+        .output()
+        .expect("itire calibrate");
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let fl = fuzzylite("a_compact_calibration_fits_a_tire_module");
+    for axle in ["front", "rear"] {
+        let dir = out.join(axle);
+        let mut bytes = 0;
+        let mut blocks = Vec::new();
+        for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
+            let path = entry.unwrap().path();
+            bytes += std::fs::metadata(&path).unwrap().len();
+            if path.extension().is_some_and(|x| x == "fis") {
+                let rules = fuzzy::load(&path).unwrap().def().rules.len();
+                println!("{}: {rules} rules", path.display());
+                assert!(rules <= MAX_RULES_PER_BLOCK, "{}: {rules} rules", path.display());
+                blocks.push(path);
+            }
+        }
+        println!("{}: {bytes} bytes", dir.display());
+        assert_eq!(blocks.len(), 7, "{}: the `itire` cascade's seven blocks", dir.display());
+        assert!(bytes <= MAX_AXLE_BYTES, "{}: {bytes} bytes, more than {MAX_AXLE_BYTES}", dir.display());
+        if let Some(fl) = &fl {
+            blocks.sort();
+            for (i, file) in blocks.iter().enumerate() {
+                let engine = fuzzy::load(file).unwrap();
+                let out = &engine.def().outputs[0];
+                let span = out.max - out.min;
+                let rows = random_rows(&engine, 300, 41 + i as u64);
+                let ours: Vec<f64> = eval_all(&engine, &rows).into_iter().map(|y| y[0]).collect();
+                let theirs: Vec<f64> = fuzzylite_eval(fl, &dir, file, engine.n_inputs(), &rows)
+                    .into_iter()
+                    .map(|y| y[0])
+                    .collect();
+                let worst = worst_of(file, "fuzzylite", &ours, &theirs, span);
+                assert!(worst <= 1e-6, "{}: fuzzylite off by {worst:e} of the range", file.display());
+            }
+        }
+    }
+}

@@ -1,4 +1,4 @@
-//! Compiled Mamdani engine: validated definition plus the rule table, and the
+//! Compiled Mamdani / Takagi–Sugeno engine: validated definition plus the rule table, and the
 //! allocation-free inference loop.
 //!
 //! Rule activation has two paths:
@@ -12,6 +12,7 @@
 
 use super::defuzz::{self, Piece};
 use super::model::{Connective, Defuzz, EngineDef, NoRule, SNorm};
+use super::terms::{LinearFn, Mf};
 
 /// fuzzylite's `macheps`: its rules fire only when `degree ≥ 1e-6`
 /// (`Rule::trigger` uses the tolerant `Op::isGt(degree, 0)`).
@@ -134,6 +135,10 @@ pub struct Engine {
     out_chain_terms: Vec<defuzz::ChainTerm>,
     /// Per output term: its Takagi–Sugeno constant (0 for other shapes).
     out_const: Vec<f64>,
+    /// Per output term: its first-order Takagi–Sugeno function, if linear.
+    out_linear: Vec<Option<LinearFn>>,
+    /// Per output: some term is linear (the weighted average reads the inputs).
+    out_has_linear: Vec<bool>,
     /// Per output: its terms form a chain (`defuzz::is_chain`): the exact
     /// centroid takes the sort-free path.
     out_chain: Vec<bool>,
@@ -205,6 +210,13 @@ impl Engine {
             .collect();
         let out_const =
             def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.mf.constant().unwrap_or(0.0))).collect();
+        let linear_of = |t: &super::terms::Term| match t.mf {
+            Mf::Linear(f) => Some(f),
+            _ => None,
+        };
+        let out_linear = def.outputs.iter().flat_map(|v| v.terms.iter().map(linear_of)).collect();
+        let out_has_linear =
+            def.outputs.iter().map(|v| v.terms.iter().any(|t| linear_of(t).is_some())).collect();
         let out_chain = (0..def.outputs.len())
             .map(|o| {
                 out_tz[out_off[o]..out_off[o + 1]].iter().all(|t| t.is_some())
@@ -250,6 +262,8 @@ impl Engine {
             out_tz,
             out_chain_terms,
             out_const,
+            out_linear,
+            out_has_linear,
             out_chain,
             weights,
             cons_start,
@@ -565,7 +579,34 @@ impl Engine {
                 // Σw and Σw·z: "area" and "moment" of the weighted average.
                 let z = &self.out_const[off..off + var.terms.len()];
                 let (mut w, mut wz) = (0.0, 0.0);
-                if max_agg {
+                if self.out_has_linear[o] && !max_agg {
+                    // First order: a linear term's value at the (range-locked) inputs.
+                    let lin = &self.out_linear[off..off + var.terms.len()];
+                    for &(co, t, a) in &s.contrib {
+                        if co as usize == o {
+                            let t = t as usize;
+                            let zt = match &lin[t] {
+                                Some(f) => f.value(&s.x),
+                                None => z[t],
+                            };
+                            w += a;
+                            wz += a * zt;
+                        }
+                    }
+                } else if self.out_has_linear[o] {
+                    let lin = &self.out_linear[off..off + var.terms.len()];
+                    for &slot in &s.touched {
+                        if let Some(k) = (slot as usize).checked_sub(off).filter(|&k| k < z.len()) {
+                            let a = s.alpha[slot as usize];
+                            let zk = match &lin[k] {
+                                Some(f) => f.value(&s.x),
+                                None => z[k],
+                            };
+                            w += a;
+                            wz += a * zk;
+                        }
+                    }
+                } else if max_agg {
                     for &slot in &s.touched {
                         if let Some(k) = (slot as usize).checked_sub(off).filter(|&k| k < z.len()) {
                             let a = s.alpha[slot as usize];

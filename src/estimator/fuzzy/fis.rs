@@ -25,7 +25,7 @@ use super::model::{
     Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
     check_range,
 };
-use super::terms::{Mf, Term};
+use super::terms::{LINEAR_MAX_INPUTS, LinearFn, Mf, Term};
 use crate::error::InputError;
 
 /// Prefix of the comment lines carrying settings MATLAB's format lacks.
@@ -365,8 +365,12 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
     for (o, mut v) in outputs.into_iter().enumerate() {
         let (min, max) = v.range.unwrap();
         let terms = terms(&mut v, &format!("Output{}", o + 1))?;
-        if let Some(k) = terms.iter().position(|t| t.mf.constant().is_some() != sugeno) {
-            let (kind, want) = if sugeno { ("sugeno", "constant") } else { ("mamdani", "not constant") };
+        if let Some(k) = terms.iter().position(|t| t.mf.is_sugeno() != sugeno) {
+            let (kind, want) = if sugeno {
+                ("sugeno", "constant or linear")
+            } else {
+                ("mamdani", "neither constant nor linear")
+            };
             return Err(err(
                 v.line,
                 &format!("MF{}", k + 1),
@@ -460,6 +464,14 @@ fn parse_mf(v: &str, params: &mut Vec<f64>) -> Result<Term, String> {
         ("gaussmf", &[sd, mean]) => Mf::Gaussian { mean, sd },
         ("gbellmf", &[width, slope, center]) => Mf::Bell { center, width, slope },
         ("constant", &[value]) => Mf::Constant { value },
+        ("linear", p) => Mf::Linear(LinearFn::new(p).ok_or_else(|| {
+            format!(
+                "MF `{name}`: linear takes [a1 … an c], one coefficient per input (at most {}) and the \
+                 constant, found {} numbers",
+                LINEAR_MAX_INPUTS,
+                p.len()
+            )
+        })?),
         ("trimf" | "trapmf" | "gaussmf" | "gbellmf" | "constant", p) => {
             let want = match kind {
                 "trimf" => "3 parameters [a b c]",
@@ -565,6 +577,7 @@ fn mf_line(k: usize, t: &Term) -> Result<String, String> {
         Mf::Gaussian { mean, sd } => ("gaussmf", vec![sd, mean]),
         Mf::Bell { center, width, slope } => ("gbellmf", vec![width, slope, center]),
         Mf::Constant { value } => ("constant", vec![value]),
+        Mf::Linear(f) => ("linear", f.coefficients().to_vec()),
     };
     let p: Vec<String> = p.into_iter().map(fmt_num).collect();
     Ok(format!("MF{k}='{}':'{kind}',[{}]", t.name, p.join(" ")))

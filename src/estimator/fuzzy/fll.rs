@@ -12,7 +12,7 @@ use super::model::{
     Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
     check_range,
 };
-use super::terms::{Mf, Term};
+use super::terms::{LINEAR_MAX_INPUTS, LinearFn, Mf, Term};
 use crate::error::InputError;
 
 /// fuzzylite 6's default integral resolution (`Centroid` without a number).
@@ -177,12 +177,15 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
             return Err(InputError::new(file, format!("output `{}` has no range", v.name)).field("range"));
         }
         let sugeno = v.defuzz.is_sugeno();
-        if let Some(t) = v.terms.iter().find(|t| t.mf.constant().is_some() != sugeno) {
+        if let Some(t) = v.terms.iter().find(|t| t.mf.is_sugeno() != sugeno) {
             let msg = if sugeno {
-                format!("output `{}`: WeightedAverage needs Constant terms, `{}` is not one", v.name, t.name)
+                format!(
+                    "output `{}`: WeightedAverage needs Constant or Linear terms, `{}` is neither",
+                    v.name, t.name
+                )
             } else {
                 format!(
-                    "output `{}`: Constant term `{}` needs the WeightedAverage defuzzifier",
+                    "output `{}`: term `{}` (Constant or Linear) needs the WeightedAverage defuzzifier",
                     v.name, t.name
                 )
             };
@@ -283,6 +286,15 @@ fn parse_term(v: &str) -> Result<Term, String> {
         ("Constant", k) => {
             return Err(format!("term `{name}`: Constant takes 1 parameter (value), found {k}"));
         }
+        ("Linear", k) => (
+            k,
+            Mf::Linear(LinearFn::new(&p).ok_or_else(|| {
+                format!(
+                    "term `{name}`: Linear takes one coefficient per input (at most {LINEAR_MAX_INPUTS}) and \
+                     the constant, found {k} numbers"
+                )
+            })?),
+        ),
         ("Triangle" | "Trapezoid" | "Gaussian" | "Bell", k) => {
             let want = match class {
                 "Triangle" => "3 parameters (a b c)",
@@ -413,6 +425,7 @@ fn term_line(t: &Term) -> String {
         Mf::Gaussian { mean, sd } => vec![mean, sd],
         Mf::Bell { center, width, slope } => vec![center, width, slope],
         Mf::Constant { value } => vec![value],
+        Mf::Linear(f) => f.coefficients().to_vec(),
     };
     let class = match t.mf {
         Mf::Triangle { .. } => "Triangle",
@@ -420,6 +433,7 @@ fn term_line(t: &Term) -> String {
         Mf::Gaussian { .. } => "Gaussian",
         Mf::Bell { .. } => "Bell",
         Mf::Constant { .. } => "Constant",
+        Mf::Linear(_) => "Linear",
     };
     let mut s = format!("  term: {} {class}", t.name);
     for v in p {

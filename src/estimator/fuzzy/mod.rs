@@ -1,4 +1,4 @@
-//! Mamdani and zero-order Takagi–Sugeno fuzzy inference engine (seed §3.2:
+//! Mamdani and zero- and first-order Takagi–Sugeno fuzzy inference engine (seed §3.2:
 //! triangular terms, centroid).
 //!
 //! * [`model`]: the plain-data engine description (`EngineDef`);
@@ -24,7 +24,7 @@ pub use engine::{Engine, InvalidEngine, Scratch, bench_block, random_rows};
 pub use model::{
     Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
 };
-pub use terms::{Mf, Term, uniform_partition};
+pub use terms::{LINEAR_MAX_INPUTS, LinearFn, Mf, Term, strong_partition, uniform_partition};
 
 use crate::error::InputError;
 

@@ -1,7 +1,7 @@
 //! The plain-data description of a Mamdani system (what `.fis` / `.fll` files
 //! hold). `Engine::new` validates and compiles it for fast evaluation.
 
-use super::terms::Term;
+use super::terms::{Mf, Term};
 
 /// Conjunction / implication operator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -254,9 +254,9 @@ impl EngineDef {
         for v in &self.inputs {
             ranged(&v.name, v.min, v.max)?;
             check_terms(&v.name, &v.terms)?;
-            if let Some(t) = v.terms.iter().find(|t| t.mf.constant().is_some()) {
+            if let Some(t) = v.terms.iter().find(|t| t.mf.is_sugeno()) {
                 return Err(format!(
-                    "input `{}`: term `{}` is a constant (constants are Takagi–Sugeno output terms)",
+                    "input `{}`: term `{}` is a constant or linear (those are Takagi–Sugeno output terms)",
                     v.name, t.name
                 ));
             }
@@ -266,17 +266,34 @@ impl EngineDef {
             ranged(&v.name, v.min, v.max)?;
             check_terms(&v.name, &v.terms)?;
             names.push(&v.name);
-            let constant = |t: &&Term| t.mf.constant().is_some();
+            let constant = |t: &&Term| t.mf.is_sugeno();
             if v.defuzz.is_sugeno() {
                 if let Some(t) = v.terms.iter().find(|t| !constant(t)) {
                     return Err(format!(
-                        "output `{}`: the weighted average (Takagi–Sugeno) needs constant terms, `{}` is not",
+                        "output `{}`: the weighted average (Takagi–Sugeno) needs constant or linear terms, \
+                         `{}` is neither",
                         v.name, t.name
                     ));
                 }
+                let n = self.inputs.len();
+                for t in &v.terms {
+                    if let Mf::Linear(f) = t.mf
+                        && f.n_inputs() != n
+                    {
+                        return Err(format!(
+                            "output `{}`: linear term `{}` has {} coefficients, expected {} (one per input, \
+                             then the constant)",
+                            v.name,
+                            t.name,
+                            f.coefficients().len(),
+                            n + 1
+                        ));
+                    }
+                }
             } else if let Some(t) = v.terms.iter().find(constant) {
                 return Err(format!(
-                    "output `{}`: constant term `{}` needs the weighted-average defuzzifier (Takagi–Sugeno)",
+                    "output `{}`: term `{}` (constant or linear) needs the weighted-average defuzzifier \
+                     (Takagi–Sugeno)",
                     v.name, t.name
                 ));
             }

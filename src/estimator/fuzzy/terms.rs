@@ -5,7 +5,9 @@
 //! so that imported MATLAB / fuzzylite engines can be evaluated. A constant is
 //! a zero-order Takagi–Sugeno consequent (MATLAB `constant`, fuzzylite
 //! `Constant`): it has no membership function, only the value a fired rule
-//! contributes to the weighted average.
+//! contributes to the weighted average. A linear term is a first-order one
+//! (MATLAB `linear`, fuzzylite `Linear`): the value is `Σ aᵢ·xᵢ + c` of the
+//! engine's inputs `xᵢ`.
 
 /// The shape of a membership function, with fuzzylite's parameter order.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,6 +22,52 @@ pub enum Mf {
     Bell { center: f64, width: f64, slope: f64 },
     /// A Takagi–Sugeno output value (outputs with `Defuzz::WeightedAverage` only).
     Constant { value: f64 },
+    /// A first-order Takagi–Sugeno output: `a₁x₁ + … + aₙxₙ + c` of the
+    /// engine's n inputs (outputs with `Defuzz::WeightedAverage` only).
+    Linear(LinearFn),
+}
+
+/// Most inputs a [`Mf::Linear`] term can take (the coefficients are stored
+/// inline so that terms stay `Copy`).
+pub const LINEAR_MAX_INPUTS: usize = 8;
+
+/// The coefficients `[a₁ … aₙ c]` of a linear term, in MATLAB's and
+/// fuzzylite's order (input coefficients, then the constant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearFn {
+    coefs: [f64; LINEAR_MAX_INPUTS + 1],
+    len: u8,
+}
+
+impl LinearFn {
+    /// `[a₁ … aₙ c]`; None for more than `LINEAR_MAX_INPUTS` inputs or none.
+    pub fn new(coefficients: &[f64]) -> Option<LinearFn> {
+        if coefficients.is_empty() || coefficients.len() > LINEAR_MAX_INPUTS + 1 {
+            return None;
+        }
+        let mut coefs = [0.0; LINEAR_MAX_INPUTS + 1];
+        coefs[..coefficients.len()].copy_from_slice(coefficients);
+        Some(LinearFn { coefs, len: coefficients.len() as u8 })
+    }
+
+    /// `[a₁ … aₙ c]`.
+    #[inline]
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coefs[..self.len as usize]
+    }
+
+    /// The number of inputs it reads (`n`).
+    #[inline]
+    pub fn n_inputs(&self) -> usize {
+        self.len as usize - 1
+    }
+
+    /// `Σ aᵢ·xᵢ + c` (`x.len() == n_inputs`).
+    #[inline]
+    pub fn value(&self, x: &[f64]) -> f64 {
+        let n = self.n_inputs();
+        x.iter().zip(&self.coefs[..n]).fold(self.coefs[n], |acc, (xi, ai)| acc + ai * xi)
+    }
 }
 
 /// A named term: a shape scaled by `height` (1 unless the file says otherwise).
@@ -41,6 +89,11 @@ impl Term {
 
     pub fn constant(name: impl Into<String>, value: f64) -> Self {
         Term::new(name, Mf::Constant { value })
+    }
+
+    /// A first-order Takagi–Sugeno term `[a₁ … aₙ c]` (None: see [`LinearFn::new`]).
+    pub fn linear(name: impl Into<String>, coefficients: &[f64]) -> Option<Self> {
+        LinearFn::new(coefficients).map(|f| Term::new(name, Mf::Linear(f)))
     }
 
     pub fn trapezoid(name: impl Into<String>, a: f64, b: f64, c: f64, d: f64) -> Self {
@@ -89,6 +142,9 @@ impl Term {
             Mf::Constant { value } if !value.is_finite() => {
                 Some(format!("constant {value}: expected a finite number"))
             }
+            Mf::Linear(f) if !finite(f.coefficients()) => {
+                Some(format!("linear {:?}: expected finite coefficients", f.coefficients()))
+            }
             _ => None,
         };
         if let Some(bad) = bad {
@@ -134,7 +190,7 @@ impl Mf {
             Mf::Bell { center, width, slope } => 1.0 / (1.0 + ((x - center) / width).abs().powf(2.0 * slope)),
             // No membership function: validation keeps constants off inputs
             // and off Mamdani outputs, so this is never evaluated.
-            Mf::Constant { .. } => 0.0,
+            Mf::Constant { .. } | Mf::Linear(_) => 0.0,
         }
     }
 
@@ -154,6 +210,12 @@ impl Mf {
             Mf::Constant { value } => Some(value),
             _ => None,
         }
+    }
+
+    /// True for Takagi–Sugeno output terms (constant or linear).
+    #[inline]
+    pub fn is_sugeno(&self) -> bool {
+        matches!(self, Mf::Constant { .. } | Mf::Linear(_))
     }
 
     /// True for shapes the exact centroid can integrate in closed form.
@@ -178,6 +240,23 @@ pub fn uniform_partition(prefix: &str, n: usize, lo: f64, hi: f64) -> Vec<Term> 
             let b = centre(j);
             let a = if j == 0 { lo - step } else { centre(j - 1) };
             let c = if j == (n - 1) as isize { hi + step } else { centre(j + 1) };
+            Term::triangle(format!("{prefix}{j}"), a, b, c)
+        })
+        .collect()
+}
+
+/// Triangles forming a strong partition with peaks at `peaks` (strictly
+/// increasing, at least two): memberships sum to 1 between the first and last
+/// peak; the end triangles reach as far past their peak as the neighbouring
+/// peak lies inside, as in [`uniform_partition`].
+pub fn strong_partition(prefix: &str, peaks: &[f64]) -> Vec<Term> {
+    let n = peaks.len();
+    assert!(n >= 2 && peaks.windows(2).all(|w| w[0] < w[1]), "a partition needs increasing peaks");
+    (0..n)
+        .map(|j| {
+            let b = peaks[j];
+            let a = if j == 0 { b - (peaks[1] - b) } else { peaks[j - 1] };
+            let c = if j == n - 1 { b + (b - peaks[n - 2]) } else { peaks[j + 1] };
             Term::triangle(format!("{prefix}{j}"), a, b, c)
         })
         .collect()
