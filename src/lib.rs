@@ -24,7 +24,6 @@
 
 pub mod bench;
 pub mod calibrate;
-pub mod compact;
 pub mod cosim;
 pub mod error;
 pub mod estimator;

@@ -5,13 +5,13 @@
 
 use super::consequents::fit_consequents;
 use super::rig_score::{truth_of, unsaturated};
+use crate::calibrate::first_order::{FirstOrderSettings, fit_first_order};
 use crate::error::{Error, InputError, Result};
 use crate::estimator::align::FeatureWalk;
 use crate::estimator::cascade::{
     Architecture, BlockDef, BlockManifest, Cascade, MANIFEST_FORMAT, Manifest, Range, Source, block_stem,
     offset_of, prepare,
 };
-use crate::estimator::first_order::{FirstOrderSettings, fit_first_order};
 use crate::estimator::fuzzy::EngineDef;
 use crate::estimator::learn::{ConflictPolicy, CoveragePolicy, LearnSettings, wang_mendel_columns};
 use crate::metrics::ErrorAccumulator;

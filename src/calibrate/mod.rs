@@ -13,7 +13,9 @@
 //! rig rows), `span` (the span check of each car tire); this file holds the
 //! command-line arguments and the orchestration.
 
+pub mod compact;
 mod consequents;
+pub mod first_order;
 mod learn;
 mod rig_data;
 mod rig_score;
@@ -96,8 +98,8 @@ pub struct CalibrateArgs {
     #[arg(long, value_enum)]
     pub cascade: Option<Architecture>,
     /// Rule bases to learn.
-    #[arg(long, value_enum, default_value_t = crate::compact::RuleBase::default())]
-    pub rule_base: crate::compact::RuleBase,
+    #[arg(long, value_enum, default_value_t = crate::calibrate::compact::RuleBase::default())]
+    pub rule_base: crate::calibrate::compact::RuleBase,
     /// Only fit the rig's feature trends (what `--protocol seed` reads) and
     /// write `trends.json` into each axle's estimator folder, leaving the
     /// estimator's own files as they are.
@@ -224,7 +226,7 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             .cascade
             .or_else(|| file.estimator.as_ref().map(|e| e.cascade_for(&sensor.preset)))
             .unwrap_or_default();
-        let settings = crate::compact::settings_for(a.rule_base, architecture);
+        let settings = crate::calibrate::compact::settings_for(a.rule_base, architecture);
         let mut learned = learn_cascade(&rows, &settings, a.seed, doe_json, &sensor.preset)?;
         // Conditions between the learning levels, with their own noise.
         let off_grid = match &rig_csvs {

@@ -6,7 +6,6 @@ pub mod align;
 pub mod baseline;
 pub mod cascade;
 pub mod cli;
-pub mod first_order;
 pub mod fuzzy;
 pub mod grip;
 pub mod learn;

@@ -91,7 +91,7 @@ fn files_round_trip_through_save_and_load_and_convert() {
 /// (thirds), survives both formats bit for bit.
 #[test]
 fn first_order_blocks_round_trip() {
-    use itire::estimator::first_order::{FirstOrderSettings, fit_first_order};
+    use itire::calibrate::first_order::{FirstOrderSettings, fit_first_order};
     use itire::estimator::fuzzy::{Mf, Term};
     let rows = uniform_rows(3000, 31);
     let cols: Vec<Vec<f64>> = (0..4).map(|i| rows.iter().map(|r| r.0[i] * r.0[i].abs()).collect()).collect();
@@ -131,7 +131,7 @@ fn first_order_blocks_round_trip() {
 /// coefficients' rounding, on a non-uniform grid.
 #[test]
 fn a_first_order_fit_reproduces_a_function_of_its_form() {
-    use itire::estimator::first_order::{FirstOrderSettings, fit_first_order};
+    use itire::calibrate::first_order::{FirstOrderSettings, fit_first_order};
     let mut r = Rng(5);
     let xs: Vec<[f64; 2]> = (0..4000).map(|_| [r.sym(), r.sym()]).collect();
     let f = |x: &[f64; 2]| 0.3 * x[0] - 0.2 * x[0] * x[1] + 0.1;

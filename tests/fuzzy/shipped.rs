@@ -229,7 +229,7 @@ fn a_clipped_product_sum_mamdani_block_has_an_exact_sugeno_twin() {
 /// consequents) to itire's values.
 #[test]
 fn a_compact_calibration_fits_a_tire_module() {
-    use itire::compact::{MAX_AXLE_BYTES, MAX_RULES_PER_BLOCK};
+    use itire::calibrate::compact::{MAX_AXLE_BYTES, MAX_RULES_PER_BLOCK};
     let out = tmp_dir("fuzzy_compact_calibration");
     let status = Command::new(env!("CARGO_BIN_EXE_itire"))
         .args(["calibrate", "--rule-base", "compact", "--out", out.to_str().unwrap()])

@@ -21,11 +21,11 @@
 //! fuzzylite's `linear` `[a_1 … a_n c]` with `a_i = g_{k,i}`,
 //! `c = v_k − Σ_i g_{k,i} p_{k,i}`, rounded to [`COEFFICIENT_QUANTUM`].
 
-use super::fuzzy::{
+use crate::error::{Error, Result};
+use crate::estimator::fuzzy::{
     Connective, Defuzz, EngineDef, InputVariable, NoRule, OutputVariable, Proposition, Rule, SNorm, TNorm,
     Term, strong_partition,
 };
-use crate::error::{Error, Result};
 
 /// The exported coefficients are multiples of this (normalized units): the
 /// files stay short, and the rounding moves an output by at most

@@ -1,12 +1,12 @@
 //! The compact rule bases of `itire calibrate --rule-base compact`: every
-//! block a Takagi–Sugeno system on a coarse grid (`estimator::first_order`;
+//! block a Takagi–Sugeno system on a coarse grid (`calibrate::first_order`;
 //! linear consequents for Fz, Fx and the offsets' Fy, constants for α and the
 //! peaks' Fy), at most [`MAX_RULES_PER_BLOCK`] rules, so that a whole axle's
 //! estimator fits in a tire module's few hundred kilobytes.
 
 use crate::calibrate::CascadeSettings;
+use crate::calibrate::first_order::FirstOrderSettings;
 use crate::estimator::cascade::{Architecture, BlockDef, Source, offset_of};
-use crate::estimator::first_order::FirstOrderSettings;
 use crate::types::Quantity;
 
 /// The most rules a compact block may have.
