@@ -487,7 +487,7 @@ mod tests {
     #[test]
     fn the_seed_gate_is_the_seed_tables_worst_cells() {
         let worst = Quantity::ALL.map(|q| {
-            crate::sweep::SEED_TABLE1
+            crate::tables::SEED_TABLE1
                 .iter()
                 .flat_map(|(_, t)| t.iter().map(move |w| w[q as usize]))
                 .fold(0.0, f64::max)

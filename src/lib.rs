@@ -43,6 +43,7 @@ pub mod scenario;
 pub mod scoring;
 pub mod sensor;
 pub mod sweep;
+pub mod tables;
 pub mod tire;
 pub mod trends;
 pub mod types;

@@ -50,7 +50,7 @@ pub struct GripModel {
     pub formula: String,
     /// The rig's road friction the peaks were read at (1 = the tire file's surface).
     pub reference_friction: f64,
-    /// Load levels [N], rising, and the peak force coefficient at each.
+    /// Load levels (N), rising, and the peak force coefficient at each.
     pub loads: Vec<f64>,
     pub peak: Vec<f64>,
     /// Utilization thresholds of the slip regions ([`NEAR_PEAK`], [`PAST_PEAK`]).
@@ -103,7 +103,7 @@ impl GripModel {
         })
     }
 
-    /// µ_ref at load `fz` [N].
+    /// µ_ref at load `fz` (N).
     pub fn peak_at(&self, fz: f64) -> f64 {
         let (loads, peak) = (&self.loads, &self.peak);
         let i = loads.partition_point(|&l| l <= fz);
@@ -117,7 +117,7 @@ impl GripModel {
         peak[i - 1] + w * (peak[i] - peak[i - 1])
     }
 
-    /// The friction utilization û of estimated forces [N] (NaN when one is missing).
+    /// The friction utilization û of estimated forces (N) (NaN when one is missing).
     pub fn utilization(&self, fz: f64, fx: f64, fy: f64) -> f64 {
         let fz = fz.max(MIN_LOAD);
         fx.hypot(fy) / (self.peak_at(fz) * fz)

@@ -196,14 +196,14 @@ pub fn run_with_recording(
     for m in result.warnings() {
         eprintln!("warning: {m}");
     }
-    let tables = result.summary.estimator.then(|| crate::sweep::Table1Set::of(s.speed_kmh, &result.scores));
+    let tables = result.summary.estimator.then(|| crate::tables::Table1Set::of(s.speed_kmh, &result.scores));
     if json {
         #[derive(serde::Serialize)]
         struct RunJson<'a> {
             #[serde(flatten)]
             summary: &'a RunSummary,
             #[serde(flatten)]
-            tables: &'a Option<crate::sweep::Table1Set>,
+            tables: &'a Option<crate::tables::Table1Set>,
         }
         let out = RunJson { summary: &result.summary, tables: &tables };
         crate::outln!("{}", serde_json::to_string_pretty(&out).map_err(|e| Error::Other(e.to_string()))?)?;

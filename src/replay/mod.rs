@@ -24,7 +24,7 @@ use crate::scenario::{
 };
 use crate::scoring::{ScoredWheel, WheelScorer};
 use crate::sensor::{SensorConfig, TireGeometry};
-use crate::sweep::Table1Set;
+use crate::tables::Table1Set;
 use crate::trends::FeatureTrends;
 use crate::types::{Estimate, Wheel};
 use crate::vehicle::VehicleModel;

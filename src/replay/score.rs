@@ -25,7 +25,7 @@ use crate::estimator::validity::{SlipRegion, Validity};
 use crate::record::csv::fresh_of_mask;
 use crate::scenario::CosimSettings;
 use crate::scoring::WheelScorer;
-use crate::sweep::Table1Set;
+use crate::tables::Table1Set;
 use crate::types::{Estimate, Quality, Quantity, Wheel};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
