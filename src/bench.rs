@@ -423,18 +423,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         bench_replay(&rep, a.repeat)?;
     }
     if want("sweep") {
-        let spec = SweepSpec {
-            maneuvers: vec!["dlc".into(), "lc".into(), "swd".into()],
-            speeds_kmh: vec![30.0, 50.0, 80.0],
-            vehicle: default_vehicle_path(),
-            seed: 1,
-            sensor_preset: None,
-            shard: None,
-            trace_every: None,
-            protocol: Default::default(),
-            road_friction: None,
-            swd_amplitude: None,
-        };
+        let spec = SweepSpec::new(&["dlc", "lc", "swd"], &[30.0, 50.0, 80.0]);
         let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
         let (t, r) = best_of(a.repeat, || sweep::run(&spec, jobs, false));
         let r = r?;

@@ -40,6 +40,25 @@ pub struct SweepSpec {
     pub swd_amplitude: Option<f64>,
 }
 
+impl SweepSpec {
+    /// The given maneuvers and speeds with the built-in car, seed 1, its own
+    /// sensor preset, road and amplitudes, no shards or traces.
+    pub fn new(maneuvers: &[&str], speeds_kmh: &[f64]) -> Self {
+        SweepSpec {
+            maneuvers: maneuvers.iter().map(|m| m.to_string()).collect(),
+            speeds_kmh: speeds_kmh.to_vec(),
+            vehicle: crate::scenario::default_vehicle_path(),
+            seed: 1,
+            sensor_preset: None,
+            shard: None,
+            trace_every: None,
+            protocol: Protocol::Realistic,
+            road_friction: None,
+            swd_amplitude: None,
+        }
+    }
+}
+
 /// One scenario of the sweep and what it gave.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunRecord {

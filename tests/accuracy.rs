@@ -13,16 +13,8 @@ use std::sync::{Arc, OnceLock};
 
 fn spec(preset: Option<&str>) -> SweepSpec {
     SweepSpec {
-        maneuvers: vec!["dlc".into(), "lc".into(), "swd".into()],
-        speeds_kmh: vec![30.0, 50.0, 80.0],
-        vehicle: default_vehicle_path(),
-        seed: 1,
         sensor_preset: preset.map(str::to_string),
-        shard: None,
-        trace_every: None,
-        protocol: Default::default(),
-        road_friction: None,
-        swd_amplitude: None,
+        ..SweepSpec::new(&["dlc", "lc", "swd"], &[30.0, 50.0, 80.0])
     }
 }
 

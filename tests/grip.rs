@@ -4,7 +4,6 @@
 
 use itire::estimator::validity::SlipRegion;
 use itire::gate::Gate;
-use itire::node::Protocol;
 use itire::sweep::{self, SweepReport, SweepSpec};
 use std::path::PathBuf;
 
@@ -22,16 +21,10 @@ fn scratch(tag: &str) -> PathBuf {
 /// `friction` (1: dry), the SWD's amplitude at `swd` × the SIS's A if given.
 fn sweep(maneuver: &str, speed: f64, friction: f64, swd: Option<f64>) -> SweepReport {
     let spec = SweepSpec {
-        maneuvers: vec![maneuver.to_string()],
-        speeds_kmh: vec![speed],
         vehicle: root().join("vehicles/f3.toml"),
-        seed: 1,
-        sensor_preset: None,
-        shard: None,
-        trace_every: None,
-        protocol: Protocol::Realistic,
         road_friction: Some(friction),
         swd_amplitude: swd,
+        ..SweepSpec::new(&[maneuver], &[speed])
     };
     sweep::run(&spec, 2, false).unwrap().report
 }

@@ -6,7 +6,6 @@
 //! measured tables and what is out of reach).
 
 use itire::gate::Gate;
-use itire::scenario::default_vehicle_path;
 use itire::sweep::{self, SweepReport, SweepSpec};
 use std::path::Path;
 use std::process::Command;
@@ -17,18 +16,7 @@ fn sweep(
     friction: Option<f64>,
     swd_amplitude: Option<f64>,
 ) -> SweepReport {
-    let spec = SweepSpec {
-        maneuvers: maneuvers.iter().map(|m| m.to_string()).collect(),
-        speeds_kmh: speeds.to_vec(),
-        vehicle: default_vehicle_path(),
-        seed: 1,
-        sensor_preset: None,
-        shard: None,
-        trace_every: None,
-        protocol: Default::default(),
-        road_friction: friction,
-        swd_amplitude,
-    };
+    let spec = SweepSpec { road_friction: friction, swd_amplitude, ..SweepSpec::new(maneuvers, speeds) };
     sweep::run(&spec, 2, false).expect("sweep").report
 }
 
