@@ -107,6 +107,14 @@ struct SweepArgs {
     /// with this sweep's tables, e.g. `--markdown-into docs/accuracy.md`.
     #[arg(long = "markdown-into", value_name = "FILE")]
     markdown_into: Option<PathBuf>,
+    #[command(flatten)]
+    route: RouteArgs,
+}
+
+/// What `sweep` and `run` share beyond the maneuver: where the features come
+/// from, and the road and steering amplitude off the calibration.
+#[derive(clap::Args, Debug)]
+struct RouteArgs {
     /// Where the features come from: `realistic` (the sensor chain) or `seed`
     /// (the seed's validation route: the truth through the rig's fitted feature
     /// trends, noise-free, once per revolution; the Table 1 comparable with the paper's).
@@ -116,9 +124,9 @@ struct SweepArgs {
     /// (0.05 to 2; 1 = the dry surface the .tir files were fitted on, ~0.5 a wet road).
     #[arg(long, value_name = "MU")]
     friction: Option<f64>,
-    /// Steer the SWD runs at this multiple of A, the steering-wheel angle at 0.3 g from
-    /// the slowly increasing steer (in place of the maneuver file's amplitude rule; the file's
-    /// default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
+    /// Steer the sine-with-dwell runs at this multiple of A, the steering-wheel angle at 0.3 g
+    /// from the slowly increasing steer (in place of the maneuver file's amplitude rule; the
+    /// file's default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
     #[arg(long = "swd-amplitude", value_name = "MULTIPLE")]
     swd_amplitude: Option<f64>,
 }
@@ -174,19 +182,8 @@ struct RunArgs {
     /// Also record the raw strain-gauge signals at the sensor's full rate (heavy).
     #[arg(long = "log-strain", requires = "viewer")]
     log_strain: bool,
-    /// Where the features come from: `realistic` (the sensor chain) or `seed`
-    /// (the truth through the rig's fitted feature trends, noise-free, once per revolution).
-    #[arg(long, value_enum, default_value_t = Protocol::Realistic)]
-    protocol: Protocol,
-    /// Road friction scale of the run, in place of the vehicle file's `[road] friction_scale`
-    /// (0.05 to 2; 1 = the dry surface the .tir files were fitted on, ~0.5 a wet road).
-    #[arg(long, value_name = "MU")]
-    friction: Option<f64>,
-    /// Steer a sine-with-dwell maneuver at this multiple of A, the steering-wheel angle at 0.3 g from
-    /// the slowly increasing steer (in place of the maneuver file's amplitude rule; the file's
-    /// default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
-    #[arg(long = "swd-amplitude", value_name = "MULTIPLE")]
-    swd_amplitude: Option<f64>,
+    #[command(flatten)]
+    route: RouteArgs,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
@@ -208,9 +205,9 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
         sensor_preset: a.sensor.clone(),
         shard: a.shard.as_deref().map(parse_shard).transpose()?,
         trace_every: a.plots.as_ref().map(|_| 10),
-        protocol: a.protocol,
-        road_friction: a.friction,
-        swd_amplitude: a.swd_amplitude,
+        protocol: a.route.protocol,
+        road_friction: a.route.friction,
+        swd_amplitude: a.route.swd_amplitude,
     };
     let jobs = a
         .jobs
@@ -345,9 +342,9 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
     let vehicle = a.vehicle.clone().unwrap_or_else(default_vehicle_path);
     let scenario =
         Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?
-            .with_road_friction(a.friction, "--friction")?
-            .with_swd_amplitude(a.swd_amplitude, "--swd-amplitude")?
-            .with_protocol(a.protocol)?;
+            .with_road_friction(a.route.friction, "--friction")?
+            .with_swd_amplitude(a.route.swd_amplitude, "--swd-amplitude")?
+            .with_protocol(a.route.protocol)?;
     if scenario.estimator.is_none() {
         eprintln!(
             "warning: {} has no [estimator] section: the run has no estimates (`itire calibrate --in-place` makes one)",
