@@ -110,9 +110,9 @@ impl TireNode {
             (Protocol::Seed, Some(trends)) => {
                 Ok(Self::from_trends(sensor, Arc::clone(trends), wheel, estimator))
             }
-            (Protocol::Seed, None) => {
-                Err(crate::Error::usage("the seed protocol needs the rig's trends (scenario::load_trends)"))
-            }
+            (Protocol::Seed, None) => Err(crate::Error::usage(
+                "the seed protocol needs the rig's trends (scenario::load_trends_for)",
+            )),
         }
     }
 

@@ -328,10 +328,8 @@ impl Scenario {
     /// The scenario under `protocol`; the seed protocol loads the rig's
     /// feature trends from beside each axle's estimator.
     pub fn with_protocol(mut self, protocol: Protocol) -> Result<Scenario> {
-        if protocol == Protocol::Seed && self.trends.is_none() {
-            let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
-            self.trends = Some(load_trends(dir)?);
-        }
+        let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
+        load_trends_for(protocol, &mut self.trends, dir)?;
         self.protocol = protocol;
         Ok(self)
     }
@@ -342,10 +340,24 @@ impl Scenario {
     }
 }
 
+/// Fills `trends` with what `protocol` needs: the seed protocol reads the rig
+/// trends from beside each axle's estimator (`estimator_dir`, None when the
+/// setup has no estimator); the realistic chain needs none.
+pub fn load_trends_for(
+    protocol: Protocol,
+    trends: &mut Option<[Arc<FeatureTrends>; 2]>,
+    estimator_dir: Option<&Path>,
+) -> Result<()> {
+    if protocol == Protocol::Seed && trends.is_none() {
+        *trends = Some(load_trends(estimator_dir)?);
+    }
+    Ok(())
+}
+
 /// The rig's feature trends of both axles, from beside the calibrated
 /// estimator in `estimator_dir` (None: the vehicle has no estimator): what
 /// the seed protocol needs.
-pub fn load_trends(estimator_dir: Option<&Path>) -> Result<[Arc<FeatureTrends>; 2]> {
+fn load_trends(estimator_dir: Option<&Path>) -> Result<[Arc<FeatureTrends>; 2]> {
     let Some(dir) = estimator_dir else {
         return Err(Error::usage(
             "--protocol seed needs the vehicle's calibrated estimator and its rig trends: run `itire calibrate` first",

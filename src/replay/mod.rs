@@ -19,7 +19,7 @@ use crate::estimator::cascade::WheelEstimator;
 use crate::node::{NodeTimes, TireNode};
 use crate::record::csv::CsvRecorder;
 use crate::scenario::{
-    AxleEstimators, CosimSettings, Protocol, default_vehicle_path, load_trends, sensor_config,
+    AxleEstimators, CosimSettings, Protocol, default_vehicle_path, load_trends_for, sensor_config,
     vehicle_estimator,
 };
 use crate::scoring::{ScoredWheel, WheelScorer};
@@ -125,10 +125,8 @@ impl ReplaySetup {
     /// The setup under `protocol`; the seed protocol loads the rig's feature
     /// trends from beside each axle's estimator.
     pub fn with_protocol(mut self, protocol: Protocol) -> Result<ReplaySetup> {
-        if protocol == Protocol::Seed && self.trends.is_none() {
-            let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
-            self.trends = Some(load_trends(dir)?);
-        }
+        let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
+        load_trends_for(protocol, &mut self.trends, dir)?;
         self.protocol = protocol;
         Ok(self)
     }
