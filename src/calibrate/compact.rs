@@ -24,7 +24,7 @@ pub enum RuleBase {
     /// Takagi–Sugeno blocks on coarse grids, linear consequents for Fz, Fx
     /// and the offsets' Fy, constants for α and the peaks' Fy (≤ 500 rules
     /// each, ≤ 256 KB per axle; loads in ~8 ms instead of ~130), fitted by one
-    /// least-squares solve; in the sweep α is up to 1.6× the grid's
+    /// least-squares solve; in the sweep α is up to 1.3× the grid's
     Compact,
 }
 
@@ -42,6 +42,12 @@ const QUANTILE_SHARE: f64 = 0.5;
 /// manifold), and the α blocks were 1.5–2.6× the fine grid's at 80 km/h.
 const FLATNESS: f64 = 1e-2;
 
+/// Flatness weight of the first α block: keeps its surface flat off the rig
+/// data's manifold in (F̂y/F̂z, F̂z, OSx), where the car's low-load tire near
+/// the peak reads it (0.01: 1.33× the fine grid's α there, 0.1: 1.30×, 0.3:
+/// 1.39×, 1: 1.75×).
+const ALPHA_FLATNESS: f64 = 0.1;
+
 /// The compact layout of a block: terms per input, consequent order and
 /// flatness, as measured in the sweep against the fine grids.
 fn layout(def: &BlockDef) -> FirstOrderSettings {
@@ -53,7 +59,15 @@ fn layout(def: &BlockDef) -> FirstOrderSettings {
         // α bends along F̂y/F̂z (steeply near each load's peak); first-order
         // bumps between the rig's levels overshot there (off the learning
         // grid α 0.12–0.22 against 0.05), so constants, many terms on F̂y/F̂z.
-        (Quantity::Alpha, 3) => (vec![20, 8, 3], false, FLATNESS),
+        // The first α block decides above 2° (see ALPHA_BLEND), where the
+        // sweep's worst cell is the inner front tire at 400 N and 4° in the
+        // SWD at 80 km/h. Worst α cell of the sweep against the fine grid's:
+        // [20, 8, 3] 1.58×; [30, 5, 3] 1.30× (with ALPHA_FLATNESS; [25, 6, 3]
+        // 1.36×, [30, 4, 4] 1.31×, OSx on 2 terms 2.0×, without OSx 4.5×,
+        // first-order 1.33–6×, F̂y/(µ_ref(F̂z)·F̂z) for F̂y/F̂z 1.5–1.8×, a
+        // (F̂y/F̂z, F̂z) block then an (α̂, F̂z, OSx) one 2.2–3.6×, an α read
+        // from (OSx, F̂z) averaged in 2.5–4.3×). Seeds 2–5 give 1.02–1.31×.
+        (Quantity::Alpha, 3) => (vec![30, 5, 3], false, ALPHA_FLATNESS),
         (Quantity::Alpha, 2) => (vec![25, 20], false, FLATNESS),
         (Quantity::Alpha, _) => (vec![6; n], false, FLATNESS),
         // [5, 5, 4, 4] made the front tires' Fy 1.2–1.6× the fine grid's.
