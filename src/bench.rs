@@ -538,16 +538,16 @@ fn time_process_dlc80() -> Result<Option<(f64, Option<f64>)>> {
 /// intelligent tires, estimators and scoring without the car, plus reading
 /// and parsing the file.
 fn bench_replay(rep: &Report, repeat: usize) -> Result<()> {
-    use crate::replay::{ReplayOptions, ReplaySetup, columns::ColumnMap, replay};
+    use crate::replay::{ReplayOptions, columns::ColumnMap, read_series, replay};
     let s = Scenario::load(&default_vehicle_path(), &maneuver_path("dlc"), Some(80.0), 1, None)?;
     let dir = std::env::temp_dir().join(format!("itire-bench-replay-{}", std::process::id()));
     let mut recorder = crate::record::csv::CsvRecorder::create(&dir)?;
     cosim::run(&s, RunOptions { observer: Some(&mut recorder), ..Default::default() })?;
     recorder.commit()?;
     let file = dir.join("timeseries.csv");
-    let setup = ReplaySetup::load(&default_vehicle_path(), None, 1)?;
+    let setup = crate::scenario::CarSetup::load(&default_vehicle_path(), None, 1)?;
     let map = ColumnMap::load_named(ColumnMap::DEFAULT)?;
-    let series = setup.read(&file, &map)?;
+    let series = read_series(&setup, &file, &map)?;
     let duration = series.duration();
     // The run's share of its vehicle (and maneuver), from its phase times.
     let timed = cosim::run(&s, RunOptions { time_phases: true, ..Default::default() })?;
@@ -568,7 +568,7 @@ fn bench_replay(rep: &Report, repeat: usize) -> Result<()> {
             r.map(|()| t)
         };
         let t_run = time(&mut || cosim::run(&s, RunOptions::default()).map(|_| ()))?;
-        let t_read = time(&mut || setup.read(&file, &map).map(|_| ()))?;
+        let t_read = time(&mut || read_series(&setup, &file, &map).map(|_| ()))?;
         let t_replay = time(&mut || replay(&setup, &series, ReplayOptions::default()).map(|_| ()))?;
         let without_vehicle = t_run * (1.0 - vehicle);
         rep.line(format!(

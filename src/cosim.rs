@@ -19,7 +19,6 @@ use crate::node::{Protocol, TireNode};
 use crate::scenario::Scenario;
 pub use crate::scoring::WheelScores;
 use crate::scoring::{ScoredWheel, WheelScorer};
-use crate::sensor::TireGeometry;
 use crate::types::{Estimate, Features, TireState, Wheel};
 use crate::vehicle::{CarState, Controls, Vehicle};
 use serde::Serialize;
@@ -213,15 +212,15 @@ fn lap(clock: &mut Option<PhaseClock>, phase: fn(&mut PhaseTimes) -> &mut f64) {
 }
 
 pub fn vehicle_info(s: &Scenario) -> VehicleInfo {
-    let c = &s.vehicle.config.chassis;
+    let c = &s.car.vehicle.config.chassis;
     VehicleInfo {
         width: c.overall_width_m,
         wheelbase: c.wheelbase_m,
         track_front: c.track_front_m,
         track_rear: c.track_rear_m,
-        tire_width: s.vehicle.front_tire.width.max(s.vehicle.rear_tire.width),
-        steering_ratio: s.vehicle.config.steering.ratio,
-        max_steer_sw: s.vehicle.config.steering.max_steering_wheel_deg.to_radians(),
+        tire_width: s.car.vehicle.front_tire.width.max(s.car.vehicle.rear_tire.width),
+        steering_ratio: s.car.vehicle.config.steering.ratio,
+        max_steer_sw: s.car.vehicle.config.steering.max_steering_wheel_deg.to_radians(),
         mass: c.mass_kg,
     }
 }
@@ -249,14 +248,14 @@ pub fn sis_amplitude(s: &Scenario) -> Result<f64> {
     let mut amplitudes = Vec::new();
     for direction in [1.0, -1.0] {
         let mut sis = SisRun::new(&info, 80.0, direction);
-        let mut car = Vehicle::new(s.vehicle.clone(), s.settings.step);
+        let mut car = Vehicle::new(s.car.vehicle.clone(), s.car.settings.step);
         let (x, y, yaw, v) = sis.initial_state();
         car.reset(x, y, yaw, v);
         while !sis.finished() {
-            if car.time() > s.settings.max_duration {
+            if car.time() > s.car.settings.max_duration {
                 return Err(Error::simulation(car.time(), "slowly increasing steer did not finish"));
             }
-            let cmd = sis.step(&observation(&car.state()), s.settings.step);
+            let cmd = sis.step(&observation(&car.state()), s.car.settings.step);
             car.step(Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake }).map_err(
                 |e| match e {
                     Error::Simulation { t, what, run } => {
@@ -281,8 +280,9 @@ pub fn sis_amplitude(s: &Scenario) -> Result<f64> {
 
 /// Runs one scenario to the end of its maneuver.
 pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
-    let result = run_inner(s, &mut options)
-        .map_err(|e| e.in_run(|| format!("{} at {} km/h, seed {}", s.maneuver.name(), s.speed_kmh, s.seed)));
+    let result = run_inner(s, &mut options).map_err(|e| {
+        e.in_run(|| format!("{} at {} km/h, seed {}", s.maneuver.name(), s.speed_kmh, s.car.seed))
+    });
     if let (Err(e), Some(obs)) = (&result, options.observer.as_deref_mut()) {
         obs.abort(e);
     }
@@ -290,9 +290,9 @@ pub fn run(s: &Scenario, mut options: RunOptions<'_>) -> Result<RunResult> {
 }
 
 fn wheel_geometry(s: &Scenario) -> [WheelGeometry; 4] {
-    let c = &s.vehicle.config.chassis;
+    let c = &s.car.vehicle.config.chassis;
     Wheel::ALL.map(|w| {
-        let tp = s.vehicle.tire_params(w);
+        let tp = s.car.vehicle.tire_params(w);
         let x = if w.is_front() { c.cg_to_front_axle_m } else { c.cg_to_front_axle_m - c.wheelbase_m };
         let track = if w.is_front() { c.track_front_m } else { c.track_rear_m };
         let y = if w.is_left() { 0.5 * track } else { -0.5 * track };
@@ -305,7 +305,7 @@ fn wheel_geometry(s: &Scenario) -> [WheelGeometry; 4] {
 }
 
 fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
-    let dt = s.settings.step;
+    let dt = s.car.settings.step;
     let info = vehicle_info(s);
     let amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
         Some(match options.sis_amplitude {
@@ -316,46 +316,32 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         None
     };
     let mut maneuver = ManeuverRun::new(&s.maneuver, s.speed_kmh, &info, amplitude)?;
-    let mut car = Vehicle::new(s.vehicle.clone(), dt);
+    let mut car = Vehicle::new(s.car.vehicle.clone(), dt);
     let (x0, y0, yaw0, v0) = maneuver.initial_state();
     car.reset(x0, y0, yaw0, v0);
 
     let nodes: Vec<TireNode> = Wheel::ALL
         .iter()
         .map(|&w| {
-            let estimator = match (&options.estimator_override, s.cascade_for(w)) {
-                (Some(f), _) => Some(f(w)),
-                (None, Some(c)) => Some(WheelEstimator::new(c.clone(), w)),
-                (None, None) => None,
-            };
-            let geometry = TireGeometry::from_tire(s.vehicle.tire_params(w));
-            let mut node = TireNode::for_protocol(
-                s.protocol,
-                &s.sensor,
-                geometry,
-                s.trends_for(w),
-                w,
-                s.seed,
-                estimator,
-            )?;
+            let mut node = s.car.tire_node(w, options.estimator_override.as_ref().map(|f| f(w)))?;
             node.time_phases(options.time_phases);
             Ok(node)
         })
         .collect::<Result<_>>()?;
     let tap = options.observer.as_deref().is_some_and(|o| o.wants_signals());
     if let Some(obs) = options.observer.as_deref_mut() {
-        let c = &s.vehicle.config.chassis;
+        let c = &s.car.vehicle.config.chassis;
         obs.begin(&RunInfo {
             maneuver: s.maneuver.name(),
             speed_kmh: s.speed_kmh,
-            seed: s.seed,
-            sensor_preset: &s.sensor.preset,
+            seed: s.car.seed,
+            sensor_preset: &s.car.sensor.preset,
             dt,
             course: maneuver.course(),
             cg_height: c.cg_height_m,
             overall_width: c.overall_width_m,
             wheels: wheel_geometry(s),
-            gauge_names: s.sensor.layout.gauges.iter().map(|g| g.name.clone()).collect(),
+            gauge_names: s.car.sensor.layout.gauges.iter().map(|g| g.name.clone()).collect(),
         });
     }
 
@@ -363,7 +349,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let mut summary = RunSummary {
         maneuver: s.maneuver.name().to_string(),
         speed_kmh: s.speed_kmh,
-        seed: s.seed,
+        seed: s.car.seed,
         duration_s: 0.0,
         max_ay_mps2: 0.0,
         max_speed_kmh: 0.0,
@@ -375,9 +361,9 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         yaw_ratio_1_0: None,
         yaw_ratio_1_75: None,
         lateral_displacement_m: None,
-        sensor_preset: s.sensor.preset.clone(),
+        sensor_preset: s.car.sensor.preset.clone(),
         estimator: nodes.iter().any(TireNode::has_estimator),
-        protocol: s.protocol,
+        protocol: s.car.protocol,
     };
 
     let mut step_index: usize = 0;
@@ -393,18 +379,18 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         .map(|mut node| {
             let w = node.wheel();
             node.set_signal_tap(tap);
-            let baseline = s.cascade_for(w).and_then(|c| c.baseline);
-            let scorer = WheelScorer::new(w, s.settings.warmup, dt, after[w.index()], baseline)
+            let baseline = s.car.cascade_for(w).and_then(|c| c.baseline);
+            let scorer = WheelScorer::new(w, s.car.settings.warmup, dt, after[w.index()], baseline)
                 .with_tire(car.tire(w).clone());
             ScoredWheel { node, scorer }
         })
         .collect();
     let mut clock = PhaseClock::start(options.time_phases);
     while !maneuver.finished() {
-        if state.t > s.settings.max_duration {
+        if state.t > s.car.settings.max_duration {
             return Err(Error::simulation(
                 state.t,
-                format!("the maneuver did not finish within {} s", s.settings.max_duration),
+                format!("the maneuver did not finish within {} s", s.car.settings.max_duration),
             ));
         }
         let cmd = maneuver.step(&observation(&state), dt);
@@ -418,7 +404,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
 
         for (k, wheel) in wheels.iter_mut().enumerate() {
             lap(&mut clock, |p| &mut p.rest);
-            wheel.advance(&before[k], &after[k], s.settings.tire_temperature_c);
+            wheel.advance(&before[k], &after[k], s.car.settings.tire_temperature_c);
             if let Some(c) = clock.as_mut() {
                 c.split_node(wheel.node.take_times());
             }

@@ -345,7 +345,7 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
             .with_road_friction(a.route.friction, "--friction")?
             .with_swd_amplitude(a.route.swd_amplitude, "--swd-amplitude")?
             .with_protocol(a.route.protocol)?;
-    if scenario.estimator.is_none() {
+    if scenario.car.estimator.is_none() {
         eprintln!(
             "warning: {} has no [estimator] section: the run has no estimates (`itire calibrate --in-place` makes one)",
             vehicle.display()

@@ -111,7 +111,7 @@ impl TireNode {
                 Ok(Self::from_trends(sensor, Arc::clone(trends), wheel, estimator))
             }
             (Protocol::Seed, None) => Err(crate::Error::usage(
-                "the seed protocol needs the rig's trends (scenario::load_trends_for)",
+                "the seed protocol needs the rig's trends (scenario::CarSetup::with_protocol)",
             )),
         }
     }

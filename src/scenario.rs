@@ -2,10 +2,11 @@
 //! overrides), loaded and checked into one value the co-simulation runs.
 
 use crate::error::{Error, InputError, Result, num};
-use crate::estimator::cascade::{Cascade, MANIFEST};
+use crate::estimator::cascade::{Cascade, MANIFEST, WheelEstimator};
 use crate::maneuver::ManeuverSpec;
 pub use crate::node::Protocol;
-use crate::sensor::SensorConfig;
+use crate::node::TireNode;
+use crate::sensor::{SensorConfig, TireGeometry};
 use crate::trends::FeatureTrends;
 use crate::vehicle::VehicleModel;
 use crate::vehicle_file::VehicleFile;
@@ -219,13 +220,6 @@ pub fn vehicle_estimator(
 /// tire (the car runs different front and rear tires).
 pub const AXLE_DIRS: [&str; 2] = ["front", "rear"];
 
-impl Scenario {
-    /// The estimator calibrated for this wheel's tire.
-    pub fn cascade_for(&self, wheel: crate::types::Wheel) -> Option<&Arc<Cascade>> {
-        self.estimator.as_ref().map(|e| &e[if wheel.is_front() { 0 } else { 1 }])
-    }
-}
-
 /// Settings of the co-simulation master.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CosimSettings {
@@ -247,13 +241,13 @@ impl Default for CosimSettings {
     }
 }
 
+/// A car and its four intelligent tires, without a maneuver: the vehicle,
+/// its sensor, each axle's estimator, where the features come from and the
+/// seed. A run ([`Scenario`]), a replay and the FMU drive the tires from one.
 #[derive(Clone)]
-pub struct Scenario {
+pub struct CarSetup {
     pub vehicle_path: PathBuf,
     pub vehicle: VehicleModel,
-    pub maneuver_path: PathBuf,
-    pub maneuver: ManeuverSpec,
-    pub speed_kmh: f64,
     pub seed: u64,
     pub sensor: SensorConfig,
     /// The calibrated estimator of each axle's tire (front, rear), when the
@@ -263,11 +257,106 @@ pub struct Scenario {
     /// vehicle file names no estimator).
     pub estimator_dir: Option<PathBuf>,
     pub settings: CosimSettings,
-    /// Where the nodes' features come from ([`Scenario::with_protocol`]).
+    /// Where the nodes' features come from ([`CarSetup::with_protocol`]).
     pub protocol: Protocol,
     /// The rig's feature trends of each axle's tire (front, rear), beside its
     /// estimator: loaded for the seed protocol.
     pub trends: Option<[Arc<FeatureTrends>; 2]>,
+}
+
+impl CarSetup {
+    /// The car of the vehicle file at `vehicle_path`, its sensor preset
+    /// overridden by `sensor_preset`.
+    pub fn load(vehicle_path: &Path, sensor_preset: Option<&str>, seed: u64) -> Result<CarSetup> {
+        Self::from_file(vehicle_path, VehicleFile::load(vehicle_path)?, sensor_preset, seed)
+    }
+
+    fn from_file(
+        vehicle_path: &Path,
+        file: VehicleFile,
+        sensor_preset: Option<&str>,
+        seed: u64,
+    ) -> Result<CarSetup> {
+        let sensor = sensor_config(vehicle_path, &file.sensor, sensor_preset)?;
+        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &file, sensor_preset)?;
+        Ok(CarSetup {
+            vehicle_path: vehicle_path.to_path_buf(),
+            vehicle: file.vehicle,
+            seed,
+            sensor,
+            estimator,
+            estimator_dir,
+            settings: CosimSettings::default(),
+            protocol: Protocol::Realistic,
+            trends: None,
+        })
+    }
+
+    /// The car on a road of friction scale `friction` (None: the vehicle
+    /// file's `[road] friction_scale`); `option` names where it came from.
+    pub fn with_road_friction(mut self, friction: Option<f64>, option: &str) -> Result<CarSetup> {
+        if let Some(mu) = friction {
+            self.vehicle.set_road_friction(mu, option)?;
+        }
+        Ok(self)
+    }
+
+    /// The car under `protocol`; the seed protocol loads the rig's feature
+    /// trends from beside each axle's estimator.
+    pub fn with_protocol(mut self, protocol: Protocol) -> Result<CarSetup> {
+        let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
+        if protocol == Protocol::Seed && self.trends.is_none() {
+            self.trends = Some(load_trends(dir)?);
+        }
+        self.protocol = protocol;
+        Ok(self)
+    }
+
+    /// The estimator calibrated for this wheel's tire.
+    pub fn cascade_for(&self, wheel: crate::types::Wheel) -> Option<&Arc<Cascade>> {
+        self.estimator.as_ref().map(|e| &e[axle_of(wheel)])
+    }
+
+    /// The rig trends of this wheel's tire (seed protocol).
+    pub fn trends_for(&self, wheel: crate::types::Wheel) -> Option<&Arc<FeatureTrends>> {
+        self.trends.as_ref().map(|t| &t[axle_of(wheel)])
+    }
+
+    /// The intelligent tire of `wheel` on this car: its sensor chain (or the
+    /// rig trends, seed protocol) and `estimator`, by default its axle's
+    /// calibrated one (None when the car has none).
+    pub fn tire_node(
+        &self,
+        wheel: crate::types::Wheel,
+        estimator: Option<WheelEstimator>,
+    ) -> Result<TireNode> {
+        let estimator =
+            estimator.or_else(|| self.cascade_for(wheel).map(|c| WheelEstimator::new(c.clone(), wheel)));
+        let geometry = TireGeometry::from_tire(self.vehicle.tire_params(wheel));
+        TireNode::for_protocol(
+            self.protocol,
+            &self.sensor,
+            geometry,
+            self.trends_for(wheel),
+            wheel,
+            self.seed,
+            estimator,
+        )
+    }
+}
+
+/// Index of a wheel's axle in the per-axle arrays (0 front, 1 rear).
+fn axle_of(wheel: crate::types::Wheel) -> usize {
+    if wheel.is_front() { 0 } else { 1 }
+}
+
+/// One run's inputs: a car ([`CarSetup`]) and the maneuver it drives.
+#[derive(Clone)]
+pub struct Scenario {
+    pub car: CarSetup,
+    pub maneuver_path: PathBuf,
+    pub maneuver: ManeuverSpec,
+    pub speed_kmh: f64,
 }
 
 impl Scenario {
@@ -289,30 +378,17 @@ impl Scenario {
         let maneuver = ManeuverSpec::load(maneuver_path)?;
         let speed_kmh = speed_kmh.unwrap_or_else(|| maneuver.default_speed_kmh());
         check_speed(speed_kmh, "--speed-kmh")?;
-        let sensor = sensor_config(vehicle_path, &file.sensor, sensor_preset)?;
-        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &file, sensor_preset)?;
         Ok(Scenario {
-            vehicle_path: vehicle_path.to_path_buf(),
-            vehicle: file.vehicle,
+            car: CarSetup::from_file(vehicle_path, file, sensor_preset, seed)?,
             maneuver_path: maneuver_path.to_path_buf(),
             maneuver,
             speed_kmh,
-            seed,
-            sensor,
-            estimator,
-            estimator_dir,
-            settings: CosimSettings::default(),
-            protocol: Protocol::Realistic,
-            trends: None,
         })
     }
 
-    /// The scenario on a road of friction scale `friction` (None: the vehicle
-    /// file's `[road] friction_scale`); `option` names where it came from.
+    /// The scenario on a road of friction scale `friction` ([`CarSetup::with_road_friction`]).
     pub fn with_road_friction(mut self, friction: Option<f64>, option: &str) -> Result<Scenario> {
-        if let Some(mu) = friction {
-            self.vehicle.set_road_friction(mu, option)?;
-        }
+        self.car = self.car.with_road_friction(friction, option)?;
         Ok(self)
     }
 
@@ -325,33 +401,11 @@ impl Scenario {
         Ok(self)
     }
 
-    /// The scenario under `protocol`; the seed protocol loads the rig's
-    /// feature trends from beside each axle's estimator.
+    /// The scenario under `protocol` ([`CarSetup::with_protocol`]).
     pub fn with_protocol(mut self, protocol: Protocol) -> Result<Scenario> {
-        let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
-        load_trends_for(protocol, &mut self.trends, dir)?;
-        self.protocol = protocol;
+        self.car = self.car.with_protocol(protocol)?;
         Ok(self)
     }
-
-    /// The rig trends of this wheel's tire (seed protocol).
-    pub fn trends_for(&self, wheel: crate::types::Wheel) -> Option<&Arc<FeatureTrends>> {
-        self.trends.as_ref().map(|t| &t[if wheel.is_front() { 0 } else { 1 }])
-    }
-}
-
-/// Fills `trends` with what `protocol` needs: the seed protocol reads the rig
-/// trends from beside each axle's estimator (`estimator_dir`, None when the
-/// setup has no estimator); the realistic chain needs none.
-pub fn load_trends_for(
-    protocol: Protocol,
-    trends: &mut Option<[Arc<FeatureTrends>; 2]>,
-    estimator_dir: Option<&Path>,
-) -> Result<()> {
-    if protocol == Protocol::Seed && trends.is_none() {
-        *trends = Some(load_trends(estimator_dir)?);
-    }
-    Ok(())
 }
 
 /// The rig's feature trends of both axles, from beside the calibrated

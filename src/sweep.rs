@@ -189,12 +189,12 @@ impl SweepPlan {
 /// FNV-1a over the vehicle file and its tire files (a missing file hashes as
 /// empty: the load that follows reports it).
 fn vehicle_digest(s: &Scenario) -> String {
-    let tires = &s.vehicle.config.tires;
+    let tires = &s.car.vehicle.config.tires;
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for path in [
-        s.vehicle_path.clone(),
-        s.vehicle.base_dir.join(&tires.front_file),
-        s.vehicle.base_dir.join(&tires.rear_file),
+        s.car.vehicle_path.clone(),
+        s.car.vehicle.base_dir.join(&tires.front_file),
+        s.car.vehicle.base_dir.join(&tires.rear_file),
     ] {
         for b in std::fs::read(path).unwrap_or_default() {
             h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
@@ -374,8 +374,8 @@ pub fn run_recorded(
             .map(|s| (*j, s))
         })
         .collect::<Result<_>>()?;
-    let preset = loaded.first().map(|(_, s)| s.sensor.preset.clone()).unwrap_or_default();
-    if loaded.iter().any(|(_, s)| s.estimator.is_none()) {
+    let preset = loaded.first().map(|(_, s)| s.car.sensor.preset.clone()).unwrap_or_default();
+    if loaded.iter().any(|(_, s)| s.car.estimator.is_none()) {
         return Err(InputError::new(
             &spec.vehicle,
             "no [estimator] section: the sweep scores estimates (`itire calibrate --in-place` makes an estimator)",
@@ -408,7 +408,7 @@ pub fn run_recorded(
             .par_iter()
             .map(|(j, s)| {
                 let sis_amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
-                    let key = (s.settings.step.to_bits(), s.settings.max_duration.to_bits());
+                    let key = (s.car.settings.step.to_bits(), s.car.settings.max_duration.to_bits());
                     let mut known = sis.lock().unwrap_or_else(|p| p.into_inner());
                     *known.entry(key).or_insert_with(|| cosim::sis_amplitude(s).ok())
                 } else {
@@ -465,8 +465,11 @@ pub fn run_recorded(
     }
     let mut report = report(spec.seed, &preset, records);
     report.protocol = spec.protocol;
-    report.estimator =
-        loaded.first().and_then(|(_, s)| s.cascade_for(Wheel::L1)).map(|c| c.describe()).unwrap_or_default();
+    report.estimator = loaded
+        .first()
+        .and_then(|(_, s)| s.car.cascade_for(Wheel::L1))
+        .map(|c| c.describe())
+        .unwrap_or_default();
     report.plan = Some(SweepPlan {
         maneuvers: spec.maneuvers.clone(),
         speeds_kmh: spec.speeds_kmh.clone(),

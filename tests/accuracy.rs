@@ -113,7 +113,7 @@ fn every_run_is_clean() {
 #[test]
 fn a_handicapped_estimator_fails_the_gate() {
     let s = Scenario::load(&default_vehicle_path(), &maneuver_path("dlc"), Some(50.0), 1, None).unwrap();
-    let cascades = s.estimator.clone().expect("calibrated estimator");
+    let cascades = s.car.estimator.clone().expect("calibrated estimator");
     // The eight features reach the wrong inputs (a reversed permutation).
     let shuffled = move |w: itire::Wheel| {
         let c = Arc::clone(&cascades[if w.is_front() { 0 } else { 1 }]);

@@ -59,7 +59,7 @@ fn judge(
         Err(Error::Input(e)) => return refused(&e, file, key),
         Err(e) => return Err(format!("load: not an input error: {e}")),
     };
-    s.settings.max_duration = CAP_S;
+    s.car.settings.max_duration = CAP_S;
     match cosim::run(&s, RunOptions { sis_amplitude: sis, ..Default::default() }) {
         Ok(r) => {
             // What `itire run` prints: the summary's figures, and per wheel

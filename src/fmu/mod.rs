@@ -87,7 +87,7 @@ pub fn bench(repeat: usize) -> Result<String> {
             let t = if k == 0 { 0.0 } else { step[0].t };
             ok &= unsafe {
                 fmi2SetReal(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) == fmi2OK
-                    && fmi2DoStep(c, t, s.settings.step, 1) == fmi2OK
+                    && fmi2DoStep(c, t, s.car.settings.step, 1) == fmi2OK
             };
         }
         best = best.min(start.elapsed().as_secs_f64() / states.len().max(1) as f64);

@@ -15,25 +15,16 @@ pub mod series;
 
 use crate::cosim::{StepObserver, WheelScores};
 use crate::error::{Error, Result};
-use crate::estimator::cascade::WheelEstimator;
-use crate::node::{NodeTimes, TireNode};
+use crate::node::NodeTimes;
 use crate::record::csv::CsvRecorder;
-use crate::scenario::{
-    AxleEstimators, CosimSettings, Protocol, default_vehicle_path, load_trends_for, sensor_config,
-    vehicle_estimator,
-};
+use crate::scenario::{CarSetup, Protocol, default_vehicle_path};
 use crate::scoring::{ScoredWheel, WheelScorer};
-use crate::sensor::{SensorConfig, TireGeometry};
 use crate::tables::Table1Set;
-use crate::trends::FeatureTrends;
 use crate::types::{Estimate, Wheel};
-use crate::vehicle::VehicleModel;
-use crate::vehicle_file::VehicleFile;
 use columns::ColumnMap;
 use serde::Serialize;
 use series::{Derivation, Need, Series};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
@@ -79,62 +70,9 @@ pub struct ReplayArgs {
     pub friction: Option<f64>,
 }
 
-/// The intelligent tires' side of a replay: the vehicle's tires, sensor and
-/// estimator, without the vehicle.
-pub struct ReplaySetup {
-    pub vehicle_path: PathBuf,
-    pub vehicle: VehicleModel,
-    pub sensor: SensorConfig,
-    pub estimator: AxleEstimators,
-    pub estimator_dir: Option<PathBuf>,
-    pub seed: u64,
-    pub settings: CosimSettings,
-    /// Where the nodes' features come from ([`ReplaySetup::with_protocol`]).
-    pub protocol: Protocol,
-    /// The rig's feature trends per axle (seed protocol).
-    pub trends: Option<[Arc<FeatureTrends>; 2]>,
-}
-
-impl ReplaySetup {
-    pub fn load(vehicle_path: &Path, sensor_preset: Option<&str>, seed: u64) -> Result<ReplaySetup> {
-        let file = VehicleFile::load(vehicle_path)?;
-        let sensor = sensor_config(vehicle_path, &file.sensor, sensor_preset)?;
-        let (estimator, estimator_dir) = vehicle_estimator(vehicle_path, &file, sensor_preset)?;
-        Ok(ReplaySetup {
-            vehicle_path: vehicle_path.to_path_buf(),
-            vehicle: file.vehicle,
-            sensor,
-            estimator,
-            estimator_dir,
-            seed,
-            settings: CosimSettings::default(),
-            protocol: Protocol::Realistic,
-            trends: None,
-        })
-    }
-
-    /// The setup on a road of friction scale `friction` (None: the vehicle
-    /// file's); `option` names where it came from.
-    pub fn with_road_friction(mut self, friction: Option<f64>, option: &str) -> Result<ReplaySetup> {
-        if let Some(mu) = friction {
-            self.vehicle.set_road_friction(mu, option)?;
-        }
-        Ok(self)
-    }
-
-    /// The setup under `protocol`; the seed protocol loads the rig's feature
-    /// trends from beside each axle's estimator.
-    pub fn with_protocol(mut self, protocol: Protocol) -> Result<ReplaySetup> {
-        let dir = self.estimator_dir.as_deref().filter(|_| self.estimator.is_some());
-        load_trends_for(protocol, &mut self.trends, dir)?;
-        self.protocol = protocol;
-        Ok(self)
-    }
-
-    /// Reads a series for this setup (its step and longest duration).
-    pub fn read(&self, file: &Path, map: &ColumnMap) -> Result<Series> {
-        Series::read(file, map, Need::Sensed, self.settings.step, self.settings.max_duration)
-    }
+/// Reads a series for `setup`'s car (its step and longest duration).
+pub fn read_series(setup: &CarSetup, file: &Path, map: &ColumnMap) -> Result<Series> {
+    Series::read(file, map, Need::Sensed, setup.settings.step, setup.settings.max_duration)
 }
 
 /// What a replay gives.
@@ -170,31 +108,19 @@ pub struct ReplayOptions<'a> {
 }
 
 /// Replays `series` through the four intelligent tires of `setup`.
-pub fn replay(setup: &ReplaySetup, series: &Series, options: ReplayOptions<'_>) -> Result<ReplayResult> {
+pub fn replay(setup: &CarSetup, series: &Series, options: ReplayOptions<'_>) -> Result<ReplayResult> {
     let derive = Derivation::of(&setup.vehicle);
     let mut states = series.states(Some(&derive));
     let first = states.next().ok_or_else(|| Error::Other("empty series".into()))?;
     let settings = &setup.settings;
     // The series' own start is the run's t = 0: scoring starts a warm-up later.
     let warmup = first[0].t + settings.warmup;
-    let cascade_for = |w: Wheel| setup.estimator.as_ref().map(|e| &e[if w.is_front() { 0 } else { 1 }]);
     let mut wheels: Vec<ScoredWheel> = Wheel::ALL
         .iter()
         .map(|&w| {
-            let estimator = cascade_for(w).map(|c| WheelEstimator::new(c.clone(), w));
-            let geometry = TireGeometry::from_tire(setup.vehicle.tire_params(w));
-            let trends = setup.trends.as_ref().map(|t| &t[if w.is_front() { 0 } else { 1 }]);
-            let mut node = TireNode::for_protocol(
-                setup.protocol,
-                &setup.sensor,
-                geometry,
-                trends,
-                w,
-                setup.seed,
-                estimator,
-            )?;
+            let mut node = setup.tire_node(w, None)?;
             node.time_phases(options.time_phases);
-            let baseline = cascade_for(w).and_then(|c| c.baseline);
+            let baseline = setup.cascade_for(w).and_then(|c| c.baseline);
             let scorer = WheelScorer::new(w, warmup, settings.step, first[w.index()], baseline);
             Ok(ScoredWheel { node, scorer })
         })
@@ -283,20 +209,17 @@ fn speed_label(given: Option<f64>, series: &Series, derive: Option<&Derivation>)
 /// `itire replay`.
 pub fn run_replay(a: &ReplayArgs) -> Result<()> {
     let map = ColumnMap::load_named(a.columns.as_deref().unwrap_or(ColumnMap::DEFAULT))?;
-    let setup = ReplaySetup::load(
-        &a.vehicle.clone().unwrap_or_else(default_vehicle_path),
-        a.sensor.as_deref(),
-        a.seed,
-    )?
-    .with_road_friction(a.friction, "--friction")?
-    .with_protocol(a.protocol)?;
+    let setup =
+        CarSetup::load(&a.vehicle.clone().unwrap_or_else(default_vehicle_path), a.sensor.as_deref(), a.seed)?
+            .with_road_friction(a.friction, "--friction")?
+            .with_protocol(a.protocol)?;
     if let (None, Some(dir)) = (&setup.estimator, &setup.estimator_dir) {
         eprintln!(
             "warning: no calibrated estimator in {}: the replay has no estimates (`itire calibrate` makes one)",
             dir.display()
         );
     }
-    let series = setup.read(&a.file, &map)?;
+    let series = read_series(&setup, &a.file, &map)?;
     for w in series.sign_warnings() {
         eprintln!("warning: {w}");
     }

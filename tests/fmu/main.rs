@@ -226,7 +226,7 @@ fn fmpy_validates_and_reproduces_the_run() {
     assert!(validity.iter().any(|v| v.1), "no estimate said valid");
     assert!(expected.len() > 1000, "the run released {} estimates", expected.len());
     let truth = truth(&run.join("timeseries.csv"));
-    let warmup = scenario.settings.warmup;
+    let warmup = scenario.car.settings.warmup;
     for name in ["1ms", "1ms-spin"] {
         let got = fmu_estimates(&dir.join(format!("{name}.csv")));
         assert_eq!(got.len(), expected.len(), "{name}: estimate count");

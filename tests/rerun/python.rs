@@ -46,7 +46,7 @@ fn verify(rerun: &Path, file: &Path) -> Result<(), String> {
 
 fn short_lc(max_duration: f64) -> Scenario {
     let mut s = Scenario::load(&default_vehicle_path(), &maneuver_path("lc"), Some(50.0), 1, None).unwrap();
-    s.settings.max_duration = max_duration;
+    s.car.settings.max_duration = max_duration;
     s
 }
 

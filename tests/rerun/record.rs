@@ -158,7 +158,7 @@ fn rrd_layout_and_values_match_the_csv() {
 
 fn short_lc(max_duration: f64) -> Scenario {
     let mut s = Scenario::load(&default_vehicle_path(), &maneuver_path("lc"), Some(50.0), 1, None).unwrap();
-    s.settings.max_duration = max_duration;
+    s.car.settings.max_duration = max_duration;
     s
 }
 
@@ -231,7 +231,7 @@ fn log_strain_records_every_gauge_at_the_sensor_rate() {
     let path = dir.join("strain.rrd");
     let s = short_lc(0.3);
     let fs = 20_000.0;
-    assert_eq!(s.sensor.preset, "modern", "this test assumes the 20 kHz preset");
+    assert_eq!(s.car.sensor.preset, "modern", "this test assumes the 20 kHz preset");
     let mut rec =
         RerunRecorder::create(&RerunOptions { log_strain: true, ..RerunOptions::file(&path) }).unwrap();
     let _ = cosim::run(&s, RunOptions { observer: Some(&mut rec), ..Default::default() });
@@ -239,7 +239,7 @@ fn log_strain_records_every_gauge_at_the_sensor_rate() {
     let r = read(&path);
     assert!(r.footer);
     for w in WHEELS {
-        for g in &s.sensor.layout.gauges {
+        for g in &s.car.sensor.layout.gauges {
             let e = format!("/tires/{w}/strain/{}", g.name);
             let v = r.scalars.get(&e).unwrap_or_else(|| panic!("{e} missing"));
             let n = v.len() as f64;
