@@ -128,6 +128,15 @@ fn quantize(y: f64, inv_lsb: f64, lo: i64, hi: i64) -> i64 {
     c.clamp(lo, hi)
 }
 
+/// What a reading takes of the noise generator, without the reading: the
+/// same draw as [`fast_normal`] in the `read` of [`Daq::run_block_clean`].
+#[inline(always)]
+fn skip_reading(noise: f64, rng: &mut Rng) {
+    if noise > 0.0 {
+        rng.next_u64();
+    }
+}
+
 #[derive(Debug, Clone)]
 struct FaultState {
     rng: Rng,
@@ -378,6 +387,13 @@ impl Daq {
     /// and at every `dec`-th sample (counting on from `ctr`) an output sample
     /// into `out[k]`. Sample j is at time `t_first + j·dt`; output k has
     /// number `n_out0 + k`. Returns the number of outputs.
+    ///
+    /// Outputs before `read_from` are not read by anyone: for them the chain
+    /// only advances its state (filter, drift, the noise generator by the
+    /// draw the reading would take), so that the outputs from `read_from` on
+    /// and every later block are bit for bit what they would be had every
+    /// output been made; `out[..read_from]` is left as it was. With faults
+    /// injected every output is made.
     #[allow(clippy::too_many_arguments)]
     pub fn run_block(
         &mut self,
@@ -389,16 +405,17 @@ impl Daq {
         t_first: f64,
         dt: f64,
         temperature_c: f64,
+        read_from: usize,
         out: &mut [DaqSample],
     ) -> usize {
         if self.faults_on {
             return self.run_block_faulty(c, e, ctr, dec, n_out0, t_first, dt, temperature_c, out);
         }
         match self.channels[c].nst {
-            1 => self.run_block_clean::<1>(c, e, ctr, dec, n_out0, temperature_c, out),
-            2 => self.run_block_clean::<2>(c, e, ctr, dec, n_out0, temperature_c, out),
-            3 => self.run_block_clean::<3>(c, e, ctr, dec, n_out0, temperature_c, out),
-            _ => self.run_block_clean::<4>(c, e, ctr, dec, n_out0, temperature_c, out),
+            1 => self.run_block_clean::<1>(c, e, ctr, dec, n_out0, temperature_c, read_from, out),
+            2 => self.run_block_clean::<2>(c, e, ctr, dec, n_out0, temperature_c, read_from, out),
+            3 => self.run_block_clean::<3>(c, e, ctr, dec, n_out0, temperature_c, read_from, out),
+            _ => self.run_block_clean::<4>(c, e, ctr, dec, n_out0, temperature_c, read_from, out),
         }
     }
 
@@ -418,6 +435,7 @@ impl Daq {
         dec: usize,
         n_out0: u64,
         temperature_c: f64,
+        read_from: usize,
         out: &mut [DaqSample],
     ) -> usize {
         let dt_temp = temperature_c - self.t_tare.unwrap_or(temperature_c);
@@ -450,7 +468,17 @@ impl Daq {
                     drift += drift_sigma * fast_normal(&mut rng);
                 }
                 let end = e.len().min(j + (DRIFT_EVERY - phase) as usize);
-                for (&x, o) in e[j..end].iter().zip(&mut out[j..end]) {
+                // Unread outputs first: the filter and the noise draw only.
+                let mid = read_from.clamp(j, end);
+                for &x in &e[j..mid] {
+                    let mut x = gain * x;
+                    for b in &mut f {
+                        x = b.process(x);
+                    }
+                    skip_reading(noise, &mut rng);
+                    last = x;
+                }
+                for (&x, o) in e[mid..end].iter().zip(&mut out[mid..end]) {
                     let mut x = gain * x;
                     for b in &mut f {
                         x = b.process(x);
@@ -475,14 +503,18 @@ impl Daq {
                     if n & (DRIFT_EVERY - 1) == 0 && n > 0 {
                         drift += drift_sigma * fast_normal(&mut rng);
                     }
-                    out[k] = read(x, drift, &mut rng);
+                    if k >= read_from {
+                        out[k] = read(x, drift, &mut rng);
+                    } else {
+                        skip_reading(noise, &mut rng);
+                    }
                     k += 1;
                 }
             }
         }
         ch.filter[..NST].copy_from_slice(&f);
         ch.last_in = last;
-        if k > 0 {
+        if k > read_from {
             ch.last_code = out[k - 1].code;
         }
         ch.drift = drift;

@@ -218,21 +218,9 @@ impl Extractor {
         if n == 0 {
             return;
         }
-        let (search, w0, w1, _) = self.ctx.angles;
         for st in &mut self.stations {
-            // Fast skip: the whole block lies in one passage, outside both
-            // windows, with nothing left to do there (closed, or before the
-            // search window of an already started passage: before the offset
-            // window or between the two).
-            let (ba, bb) = (encs[0] + st.phi, encs[n - 1] + st.phi);
-            let (ka, kb) = (fast_floor((ba + PI) * (1.0 / TAU)), fast_floor((bb + PI) * (1.0 / TAU)));
-            let (tha, thb) = (ba - TAU * ka, bb - TAU * kb);
-            let same = ka == kb && ka as i64 == st.k && st.started && n >= 2;
-            let after = st.closed && tha >= search && thb >= search;
-            let before = tha < w0 && thb < w0;
-            let between = tha > w1 && thb > w1 && tha < -search && thb < -search;
-            let before = before || between;
-            if same && (after || before) && st.prev_tag == Tag::None {
+            let (skip, ka) = self.ctx.block_skip(st, encs[0], encs[n - 1], n);
+            if let BlockSkip::Skip { before, thb } = skip {
                 if before {
                     st.saw_before = true;
                 }
@@ -250,9 +238,58 @@ impl Extractor {
             }
         }
     }
+
+    /// Which channels the next [`Self::push_block`] reads in full, for a
+    /// block of `n` samples whose encoder angles run from `enc_first` to
+    /// `enc_last`: `full[c]` is set for a channel of a station that works
+    /// through the block sample by sample, and left as it is for a channel of
+    /// a station that skips it (which reads only the block's last two samples,
+    /// for its spike test). Channels of no station are never read.
+    pub fn channels_read(&self, enc_first: f64, enc_last: f64, n: usize, full: &mut [bool]) {
+        for st in &self.stations {
+            if let (BlockSkip::Work, _) = self.ctx.block_skip(st, enc_first, enc_last, n) {
+                for slot in &st.gauges {
+                    full[slot.channel] = true;
+                }
+            }
+        }
+    }
+}
+
+/// What a station does with a block of samples.
+enum BlockSkip {
+    /// Sample by sample.
+    Work,
+    /// Nothing but the spike test's two last samples: the block lies outside
+    /// both windows (`before`: ahead of the search window), ending at angle `thb`.
+    Skip { before: bool, thb: f64 },
 }
 
 impl Context {
+    /// The fast skip (one home for [`Extractor::push_block`] and
+    /// [`Extractor::channels_read`]): the whole block lies in one passage,
+    /// outside both windows, with nothing left to do there (closed, or before
+    /// the search window of an already started passage: before the offset
+    /// window or between the two). Also the revolution number of the block's
+    /// first sample.
+    #[inline]
+    fn block_skip(&self, st: &Station, enc_first: f64, enc_last: f64, n: usize) -> (BlockSkip, f64) {
+        let (search, w0, w1, _) = self.angles;
+        let (ba, bb) = (enc_first + st.phi, enc_last + st.phi);
+        let (ka, kb) = (fast_floor((ba + PI) * (1.0 / TAU)), fast_floor((bb + PI) * (1.0 / TAU)));
+        let (tha, thb) = (ba - TAU * ka, bb - TAU * kb);
+        let same = ka == kb && ka as i64 == st.k && st.started && n >= 2;
+        let after = st.closed && tha >= search && thb >= search;
+        let before = tha < w0 && thb < w0;
+        let between = tha > w1 && thb > w1 && tha < -search && thb < -search;
+        let before = before || between;
+        if same && (after || before) && st.prev_tag == Tag::None {
+            (BlockSkip::Skip { before, thb }, ka)
+        } else {
+            (BlockSkip::Work, ka)
+        }
+    }
+
     #[inline]
     #[allow(clippy::too_many_arguments)]
     fn push_station(

@@ -175,6 +175,8 @@ pub struct IntelligentTire {
     block_t: Vec<f64>,
     block_enc: Vec<f64>,
     ebuf: Vec<f64>,
+    /// Per channel: the extractor (or the tap) reads the current block in full.
+    full: Vec<bool>,
     tap_on: bool,
     tap: Vec<(f64, Vec<f64>)>,
 }
@@ -298,6 +300,7 @@ impl IntelligentTire {
             block_t: vec![0.0; CHUNK],
             block_enc: vec![0.0; CHUNK],
             ebuf: vec![0.0; CHUNK],
+            full: vec![true; n],
             tap_on: false,
             tap: Vec::new(),
         })
@@ -399,8 +402,9 @@ impl IntelligentTire {
         let r0 = self.model.geometry.r0;
         let gd = self.daq.group_delay();
         let dec = self.decimation;
-        // Block processing: per chunk, each gauge is synthesized and sampled in
-        // its own tight loop, then the extractor runs over the chunk.
+        // Block processing: per chunk, the encoder's readings first (they tell
+        // which gauges the extractor will read), then each gauge synthesized
+        // and sampled in its own tight loop, then the extractor over the chunk.
         loop {
             let t_first = t0 + self.n_syn as f64 * self.dt_syn;
             if t_first > next.t {
@@ -418,7 +422,39 @@ impl IntelligentTire {
             let n_out0 = self.daq.n_out();
             let w_first = (t_first - prev.t) * inv_span;
             let dw = self.dt_syn * inv_span;
-            let mut n_outputs = 0usize;
+            let n_outputs = {
+                // Locals: the stores into the buffers cannot then alias the
+                // encoder's constants (re-read from `self` per sample before).
+                let (ctr0, dt_syn) = (self.dec_ctr, self.dt_syn);
+                let (counts, scale) = (self.encoder_counts, self.encoder_scale);
+                let (block_t, block_enc) = (&mut self.block_t[..], &mut self.block_enc[..]);
+                let mut ctr = ctr0;
+                let mut k = 0;
+                for j in 0..n {
+                    ctr += 1;
+                    if ctr == dec {
+                        ctr = 0;
+                        let t = t_first + j as f64 * dt_syn;
+                        let w = w_first + j as f64 * dw;
+                        block_t[k] = t;
+                        // The encoder reads the spin angle; align it with the delayed signal.
+                        block_enc[k] = encoder_angle(counts, scale, psi0 + dpsi * w) - (om0 + dom * w) * gd;
+                        k += 1;
+                    }
+                }
+                k
+            };
+            // Which channels' outputs the extractor reads (all of them for the
+            // tap): the others only advance their chains up to the last two.
+            self.full.fill(self.tap_on);
+            if n_outputs > 0 {
+                self.extractor.channels_read(
+                    self.block_enc[0],
+                    self.block_enc[n_outputs - 1],
+                    n_outputs,
+                    &mut self.full,
+                );
+            }
             for i in 0..ng {
                 let (a, b) = (self.p0[i], self.p1[i]);
                 let e = &mut self.ebuf[..n];
@@ -452,7 +488,8 @@ impl IntelligentTire {
                     }
                 }
                 let outs = &mut self.block[i * CHUNK..(i + 1) * CHUNK];
-                n_outputs = self.daq.run_block(
+                let read_from = if self.full[i] { 0 } else { n_outputs.saturating_sub(2) };
+                let made = self.daq.run_block(
                     i,
                     &self.ebuf[..n],
                     self.dec_ctr,
@@ -461,29 +498,10 @@ impl IntelligentTire {
                     t_first,
                     self.dt_syn,
                     temperature_c,
+                    read_from,
                     outs,
                 );
-            }
-            {
-                // Locals: the stores into the buffers cannot then alias the
-                // encoder's constants (re-read from `self` per sample before).
-                let (ctr0, dt_syn) = (self.dec_ctr, self.dt_syn);
-                let (counts, scale) = (self.encoder_counts, self.encoder_scale);
-                let (block_t, block_enc) = (&mut self.block_t[..n_outputs], &mut self.block_enc[..n_outputs]);
-                let mut ctr = ctr0;
-                let mut k = 0;
-                for j in 0..n {
-                    ctr += 1;
-                    if ctr == dec {
-                        ctr = 0;
-                        let t = t_first + j as f64 * dt_syn;
-                        let w = w_first + j as f64 * dw;
-                        block_t[k] = t;
-                        // The encoder reads the spin angle; align it with the delayed signal.
-                        block_enc[k] = encoder_angle(counts, scale, psi0 + dpsi * w) - (om0 + dom * w) * gd;
-                        k += 1;
-                    }
-                }
+                debug_assert_eq!(made, n_outputs);
             }
             self.dec_ctr = (self.dec_ctr + n) % dec;
             self.n_syn += n as u64;
