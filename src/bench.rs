@@ -132,6 +132,32 @@ fn best_cpu_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, last.expect("at least one run"))
 }
 
+/// CPU time [s] (user + system) of this process, every thread, those that
+/// ended included (Linux `/proc/self/stat`, in clock ticks of 10 ms), if known.
+fn process_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // utime and stime are the 14th and 15th fields (see `children_cpu_s`).
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// The least process CPU time [s] of `n` calls (None where unknown), and the last result.
+fn best_of_process_cpu<T>(n: usize, mut f: impl FnMut() -> T) -> (Option<f64>, T) {
+    let mut best: Option<f64> = None;
+    let mut last = None;
+    for _ in 0..n.max(1) {
+        let c0 = process_cpu_s();
+        let out = f();
+        if let (Some(a), Some(b)) = (c0, process_cpu_s()) {
+            best = Some(best.map_or(b - a, |x: f64| x.min(b - a)));
+        }
+        last = Some(out);
+    }
+    (best, last.expect("at least one run"))
+}
+
 /// Peak resident memory of this process [MiB] (Linux), if known.
 fn peak_rss_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -354,6 +380,27 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 if let Some(v) = vehicle_cpu {
                     rep.figure("loop_over_vehicle_cpu", (loop_cpu / duration) / (v / 10.0));
                 }
+                // The same run with the sensor chains on a second thread
+                // (`RunOptions::pipeline`): wall time, and the CPU time of
+                // both threads (the process's, in 10 ms ticks).
+                let pipelined = || cosim::run(&s, RunOptions { pipeline: true, ..options() }).map(|_| ());
+                let (tp, rp) = best_of(a.repeat, pipelined);
+                rp?;
+                let (cpu_p, rp) = best_of_process_cpu(a.repeat, pipelined);
+                rp?;
+                rep.figure("dlc80_pipelined_loop_s", tp);
+                rep.figure("loop_over_vehicle_pipelined", vehicle_rtf.map_or(f64::NAN, |v| v / (duration / tp)));
+                if let (Some(cpu_p), Some(v)) = (cpu_p, vehicle_cpu) {
+                    rep.figure("dlc80_pipelined_loop_cpu_s", cpu_p);
+                    rep.figure("loop_over_vehicle_pipelined_cpu", (cpu_p / duration) / (v / 10.0));
+                }
+                rep.line(format!(
+                    "  dlc 80 km/h with the sensor chains on a second thread: {:.0} ms wall ({:.2}× the vehicle \
+                     alone), {} ms of CPU in both threads",
+                    tp * 1e3,
+                    vehicle_rtf.map_or(f64::NAN, |v| v / (duration / tp)),
+                    cpu_p.map_or("–".to_string(), |c| format!("{:.0}", c * 1e3))
+                ))?;
                 if let Some((process, process_cpu)) = time_process_dlc80()? {
                     rep.figure("process_dlc80_s", process);
                     rep.figure("process_over_loop", process / t);

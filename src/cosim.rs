@@ -161,6 +161,12 @@ pub struct RunOptions<'a> {
     /// Time the run's phases ([`PhaseTimes`]; `itire bench`): a clock read
     /// at every phase boundary, a few per cent of a run.
     pub time_phases: bool,
+    /// Run the four sensor chains on a second thread, pipelined with the
+    /// vehicle ([`run_pipelined`]): the same outputs bit for bit, less wall
+    /// time where a second core is free, a little more CPU time. Ignored
+    /// (the loop stays on one thread) with `time_phases` or an observer that
+    /// taps the raw signals.
+    pub pipeline: bool,
 }
 
 /// Wall time \[s] of each phase of a run's loop, read inside the loop.
@@ -345,8 +351,8 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         });
     }
 
-    let mut trace = options.trace_every.map(|_| Trace::default());
-    let mut summary = RunSummary {
+    let trace = options.trace_every.map(|_| Trace::default());
+    let summary = RunSummary {
         maneuver: s.maneuver.name().to_string(),
         speed_kmh: s.speed_kmh,
         seed: s.car.seed,
@@ -366,15 +372,13 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         protocol: s.car.protocol,
     };
 
-    let mut step_index: usize = 0;
-    let mut last_progress = 0.0;
     // The state after a step is the state before the next one.
-    let mut state = car.state();
-    let mut after = car.tire_states();
+    let state = car.state();
+    let after = car.tire_states();
     if let Some(obs) = options.observer.as_deref_mut() {
         obs.initial(&state, &after);
     }
-    let mut wheels: Vec<ScoredWheel> = nodes
+    let wheels: Vec<ScoredWheel> = nodes
         .into_iter()
         .map(|mut node| {
             let w = node.wheel();
@@ -386,79 +390,29 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         })
         .collect();
     let mut clock = PhaseClock::start(options.time_phases);
-    while !maneuver.finished() {
-        if state.t > s.car.settings.max_duration {
-            return Err(Error::simulation(
-                state.t,
-                format!("the maneuver did not finish within {} s", s.car.settings.max_duration),
-            ));
+    // The tap and the phase clock read the sensor chains where they run: on
+    // the loop's thread.
+    let pipelined = options.pipeline && !tap && !options.time_phases;
+    let mut tail = LoopTail {
+        s,
+        options,
+        wheels,
+        summary,
+        trace,
+        tap,
+        step_index: 0,
+        last_progress: 0.0,
+    };
+    let mut vehicle = VehicleLoop { s, maneuver: &mut maneuver, car: &mut car, state, after };
+    if pipelined {
+        run_pipelined(&mut vehicle, &mut tail)?;
+    } else {
+        while !vehicle.maneuver.finished() {
+            let record = vehicle.step(&mut clock)?;
+            tail.finish_step(&record, None, &mut clock);
         }
-        let cmd = maneuver.step(&observation(&state), dt);
-        let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };
-        lap(&mut clock, |p| &mut p.maneuver);
-        car.step(controls)?;
-        let before = std::mem::replace(&mut after, car.tire_states());
-        state = car.state();
-        step_index += 1;
-        lap(&mut clock, |p| &mut p.vehicle);
-
-        for (k, wheel) in wheels.iter_mut().enumerate() {
-            lap(&mut clock, |p| &mut p.rest);
-            wheel.advance(&before[k], &after[k], s.car.settings.tire_temperature_c);
-            if let Some(c) = clock.as_mut() {
-                c.split_node(wheel.node.take_times());
-            }
-            if tap && let Some(obs) = options.observer.as_deref_mut() {
-                obs.signals(wheel.node.wheel(), wheel.node.take_signals());
-            }
-            let mut observer = options.observer.as_deref_mut();
-            let released = state.t;
-            wheel.score(&after[k], |f, estimate| {
-                if let Some(obs) = observer.as_deref_mut() {
-                    obs.features(f);
-                }
-                if let Some((e, truth)) = estimate {
-                    if let Some(tr) = trace.as_mut() {
-                        tr.dated[k].push((e.t, [e.alpha, e.fz, e.fx, e.fy]));
-                    }
-                    if let Some(obs) = observer.as_deref_mut() {
-                        obs.estimate(e, released, truth);
-                    }
-                }
-            });
-            summary.peak_slip_deg[k] = summary.peak_slip_deg[k].max(after[k].alpha.abs().to_degrees());
-        }
-        summary.max_ay_mps2 = summary.max_ay_mps2.max(state.ay.abs());
-        let v_kmh = state.vx * 3.6;
-        summary.max_speed_kmh = summary.max_speed_kmh.max(v_kmh);
-        summary.min_speed_kmh = summary.min_speed_kmh.min(v_kmh);
-
-        if let Some(obs) = options.observer.as_deref_mut() {
-            let held: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.held().copied());
-            let now: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.nowcast_at(state.t));
-            obs.step(&state, &controls, &after, &held, &now);
-        }
-        if let (Some(tr), Some(every)) = (trace.as_mut(), options.trace_every)
-            && step_index.is_multiple_of(every)
-        {
-            tr.t.push(state.t);
-            for k in 0..4 {
-                let st = &after[k];
-                tr.truth[k].push([st.alpha, st.fz, st.fx, st.fy]);
-                tr.baseline_fy[k].push(wheels[k].scorer.baseline_fy(st));
-            }
-        }
-        if let Some(pb) = options.progress
-            && state.t - last_progress >= 0.1
-        {
-            pb.set_position((state.t * 10.0) as u64);
-            last_progress = state.t;
-            if let Some(tick) = options.progress_tick {
-                tick();
-            }
-        }
-        lap(&mut clock, |p| &mut p.rest);
     }
+    let LoopTail { options, wheels, mut summary, trace, .. } = tail;
     summary.duration_s = car.time();
     let verdict = maneuver.verdict();
     summary.cones_hit = verdict.course.as_ref().map_or(0, |c| c.cones_hit as u32);
@@ -473,4 +427,226 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     }
     let scores: [WheelScores; 4] = std::array::from_fn(|k| wheels[k].scorer.scores.clone());
     Ok(RunResult { summary, scores, trace, phase_times: clock.map(|c| c.times) })
+}
+
+/// One vehicle step as the rest of the loop takes it.
+#[derive(Debug, Clone, Copy)]
+struct StepRecord {
+    controls: Controls,
+    /// The car after the step.
+    state: CarState,
+    /// The tire states before and after the step.
+    before: [TireState; 4],
+    after: [TireState; 4],
+}
+
+/// The driver and the car: the part of the loop that nothing downstream
+/// feeds back into.
+struct VehicleLoop<'a> {
+    s: &'a Scenario,
+    maneuver: &'a mut ManeuverRun,
+    car: &'a mut Vehicle,
+    /// The car and its tires after the last step.
+    state: CarState,
+    after: [TireState; 4],
+}
+
+impl VehicleLoop<'_> {
+    /// The maneuver reads the car and sets the inputs, the car advances.
+    fn step(&mut self, clock: &mut Option<PhaseClock>) -> Result<StepRecord> {
+        let s = self.s;
+        if self.state.t > s.car.settings.max_duration {
+            return Err(Error::simulation(
+                self.state.t,
+                format!("the maneuver did not finish within {} s", s.car.settings.max_duration),
+            ));
+        }
+        let cmd = self.maneuver.step(&observation(&self.state), s.car.settings.step);
+        let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };
+        lap(clock, |p| &mut p.maneuver);
+        self.car.step(controls)?;
+        let before = std::mem::replace(&mut self.after, self.car.tire_states());
+        self.state = self.car.state();
+        lap(clock, |p| &mut p.vehicle);
+        Ok(StepRecord { controls, state: self.state, before, after: self.after })
+    }
+}
+
+/// What the loop does with a vehicle step: the intelligent tires, the
+/// estimators, scoring, observers, trace and progress.
+struct LoopTail<'a, 'o> {
+    s: &'a Scenario,
+    options: &'a mut RunOptions<'o>,
+    wheels: Vec<ScoredWheel>,
+    summary: RunSummary,
+    trace: Option<Trace>,
+    tap: bool,
+    step_index: usize,
+    last_progress: f64,
+}
+
+impl LoopTail<'_, '_> {
+    /// Finishes one step. `sensed`: the passages each wheel's sensor closed
+    /// over the step, when the sensors ran elsewhere ([`run_pipelined`]);
+    /// None: each node advances here, sensor and estimator.
+    fn finish_step(&mut self, r: &StepRecord, sensed: Option<&[Vec<Features>; 4]>, clock: &mut Option<PhaseClock>) {
+        let s = self.s;
+        let (state, after) = (&r.state, &r.after);
+        self.step_index += 1;
+        for (k, wheel) in self.wheels.iter_mut().enumerate() {
+            lap(clock, |p| &mut p.rest);
+            match sensed {
+                None => wheel.advance(&r.before[k], &after[k], s.car.settings.tire_temperature_c),
+                Some(features) => wheel.consume(&after[k], &features[k]),
+            }
+            if let Some(c) = clock.as_mut() {
+                c.split_node(wheel.node.take_times());
+            }
+            if self.tap
+                && let Some(obs) = self.options.observer.as_deref_mut()
+            {
+                obs.signals(wheel.node.wheel(), wheel.node.take_signals());
+            }
+            let mut observer = self.options.observer.as_deref_mut();
+            let trace = &mut self.trace;
+            let released = state.t;
+            wheel.score(&after[k], |f, estimate| {
+                if let Some(obs) = observer.as_deref_mut() {
+                    obs.features(f);
+                }
+                if let Some((e, truth)) = estimate {
+                    if let Some(tr) = trace.as_mut() {
+                        tr.dated[k].push((e.t, [e.alpha, e.fz, e.fx, e.fy]));
+                    }
+                    if let Some(obs) = observer.as_deref_mut() {
+                        obs.estimate(e, released, truth);
+                    }
+                }
+            });
+            self.summary.peak_slip_deg[k] = self.summary.peak_slip_deg[k].max(after[k].alpha.abs().to_degrees());
+        }
+        let summary = &mut self.summary;
+        summary.max_ay_mps2 = summary.max_ay_mps2.max(state.ay.abs());
+        let v_kmh = state.vx * 3.6;
+        summary.max_speed_kmh = summary.max_speed_kmh.max(v_kmh);
+        summary.min_speed_kmh = summary.min_speed_kmh.min(v_kmh);
+
+        let wheels = &self.wheels;
+        if let Some(obs) = self.options.observer.as_deref_mut() {
+            let held: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.held().copied());
+            let now: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.nowcast_at(state.t));
+            obs.step(state, &r.controls, after, &held, &now);
+        }
+        if let (Some(tr), Some(every)) = (self.trace.as_mut(), self.options.trace_every)
+            && self.step_index.is_multiple_of(every)
+        {
+            tr.t.push(state.t);
+            for k in 0..4 {
+                let st = &after[k];
+                tr.truth[k].push([st.alpha, st.fz, st.fx, st.fy]);
+                tr.baseline_fy[k].push(wheels[k].scorer.baseline_fy(st));
+            }
+        }
+        if let Some(pb) = self.options.progress
+            && state.t - self.last_progress >= 0.1
+        {
+            pb.set_position((state.t * 10.0) as u64);
+            self.last_progress = state.t;
+            if let Some(tick) = self.options.progress_tick {
+                tick();
+            }
+        }
+        lap(clock, |p| &mut p.rest);
+    }
+}
+
+/// Vehicle steps per batch handed to the sensor thread: long enough that a
+/// hand-over (two channel messages) is a small part of a batch's work.
+const PIPELINE_BATCH: usize = 32;
+
+/// A batch of vehicle steps and, once sensed, each step's passages per wheel.
+#[derive(Default)]
+struct Batch {
+    records: Vec<StepRecord>,
+    features: Vec<[Vec<Features>; 4]>,
+}
+
+/// The loop with the four sensors on a second thread ([`RunOptions::pipeline`]):
+/// this thread drives the car a batch ahead and finishes each step
+/// ([`LoopTail::finish_step`]) once the sensor thread has sensed it. Each
+/// sensor sees the same intervals in the same order and every step is
+/// finished in order, so the outputs are those of the serial loop bit for bit
+/// whatever the threads' timing; an error of the car is returned after the
+/// steps before it are finished, as the serial loop does.
+fn run_pipelined(vehicle: &mut VehicleLoop<'_>, tail: &mut LoopTail<'_, '_>) -> Result<()> {
+    let temperature_c = vehicle.s.car.settings.tire_temperature_c;
+    let mut sensors: Vec<crate::node::Sensor> = tail
+        .wheels
+        .iter_mut()
+        .map(|w| w.node.take_sensor().expect("each node holds its sensor before the loop"))
+        .collect();
+    let mut no_clock = None;
+    let (to_sensors, batches) = std::sync::mpsc::sync_channel::<Batch>(2);
+    let (to_loop, sensed) = std::sync::mpsc::sync_channel::<Batch>(2);
+    let (stopped, sensors) = std::thread::scope(|scope| {
+        let worker = scope.spawn(move || {
+            for mut b in batches {
+                b.features.resize_with(b.records.len(), Default::default);
+                for (r, features) in b.records.iter().zip(&mut b.features) {
+                    for (k, sensor) in sensors.iter_mut().enumerate() {
+                        features[k].clear();
+                        sensor.advance(&r.before[k], &r.after[k], temperature_c, &mut features[k]);
+                    }
+                }
+                if to_loop.send(b).is_err() {
+                    break;
+                }
+            }
+            sensors
+        });
+        let mut stopped = None;
+        let mut in_flight = 0usize;
+        let mut spare: Vec<Batch> = Vec::new();
+        loop {
+            let mut b = spare.pop().unwrap_or_default();
+            b.records.clear();
+            while b.records.len() < PIPELINE_BATCH && !vehicle.maneuver.finished() {
+                match vehicle.step(&mut no_clock) {
+                    Ok(r) => b.records.push(r),
+                    Err(e) => {
+                        stopped = Some(e);
+                        break;
+                    }
+                }
+            }
+            let last = stopped.is_some() || vehicle.maneuver.finished();
+            if !b.records.is_empty() {
+                if to_sensors.send(b).is_err() {
+                    break;
+                }
+                in_flight += 1;
+            }
+            // Finish the older batch while the sensor thread works on the newer.
+            while in_flight > usize::from(!last) {
+                let Ok(b) = sensed.recv() else { break };
+                in_flight -= 1;
+                for (r, features) in b.records.iter().zip(&b.features) {
+                    tail.finish_step(r, Some(features), &mut no_clock);
+                }
+                spare.push(b);
+            }
+            if last {
+                break;
+            }
+        }
+        drop(to_sensors);
+        match worker.join() {
+            Ok(sensors) => (stopped, sensors),
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    });
+    for (w, sensor) in tail.wheels.iter_mut().zip(sensors) {
+        w.node.restore_sensor(sensor);
+    }
+    stopped.map_or(Ok(()), Err)
 }

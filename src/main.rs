@@ -182,6 +182,11 @@ struct RunArgs {
     /// Also record the raw strain-gauge signals at the sensor's full rate (heavy).
     #[arg(long = "log-strain", requires = "viewer")]
     log_strain: bool,
+    /// Run the four tires' sensor chains on a second thread, pipelined with the vehicle: the same
+    /// outputs bit for bit, less wall time where a second core is free (docs/speed.md); not with
+    /// --log-strain, which reads the raw signals on the loop's thread.
+    #[arg(long = "sensor-thread", conflicts_with = "log_strain")]
+    sensor_thread: bool,
     #[command(flatten)]
     route: RouteArgs,
 }
@@ -359,7 +364,7 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
         _ => None,
     };
     let rr = sink.map(|sink| RerunOptions { sink, rate_hz: a.rrd_rate_hz, log_strain: a.log_strain });
-    itire::record::run_with_recording(&scenario, a.out.as_deref(), rr.as_ref(), a.json)
+    itire::record::run_with_recording(&scenario, a.out.as_deref(), rr.as_ref(), a.json, a.sensor_thread)
 }
 
 fn main() {

@@ -50,6 +50,21 @@ enum FeatureSource {
     Trends(TrendSensor),
 }
 
+/// A node's sensing half (its feature source), taken out of the node
+/// ([`TireNode::take_sensor`]) so that a master can run it on another thread
+/// and hand its features to [`TireNode::consume`].
+pub struct Sensor(FeatureSource);
+
+impl Sensor {
+    /// Senses over (before.t, after.t], appending every passage that closed to `out`.
+    pub fn advance(&mut self, before: &TireState, after: &TireState, temperature_c: f64, out: &mut Vec<Features>) {
+        match &mut self.0 {
+            FeatureSource::Chain(tire) => tire.advance(before, after, temperature_c, out),
+            FeatureSource::Trends(trends) => trends.advance(before, after, out),
+        }
+    }
+}
+
 /// One closed passage and the estimate it released (if any).
 #[derive(Debug, Clone, Copy)]
 pub struct Passage {
@@ -66,7 +81,8 @@ pub struct NodeTimes {
 
 pub struct TireNode {
     wheel: Wheel,
-    source: FeatureSource,
+    /// None while taken out ([`Self::take_sensor`]).
+    source: Option<Sensor>,
     estimator: Option<WheelEstimator>,
     nowcast: Nowcast,
     /// The passages of the last advance.
@@ -145,7 +161,7 @@ impl TireNode {
     fn with_source(wheel: Wheel, source: FeatureSource, estimator: Option<WheelEstimator>) -> Self {
         TireNode {
             wheel,
-            source,
+            source: Some(Sensor(source)),
             estimator,
             nowcast: Nowcast::new(),
             passages: Vec::with_capacity(8),
@@ -172,16 +188,30 @@ impl TireNode {
     /// interpolated linearly across the interval, every passage that closes
     /// goes through the estimator, each new estimate updates the held
     /// estimate and the now-cast. Returns the passages of this interval.
+    ///
+    /// Panics while the sensor is taken out ([`Self::take_sensor`]).
     pub fn advance(&mut self, before: &TireState, after: &TireState, temperature_c: f64) -> &[Passage] {
-        self.passages.clear();
-        self.features_buf.clear();
+        let mut features = std::mem::take(&mut self.features_buf);
+        features.clear();
         let start = self.times.is_some().then(std::time::Instant::now);
-        match &mut self.source {
-            FeatureSource::Chain(tire) => tire.advance(before, after, temperature_c, &mut self.features_buf),
-            FeatureSource::Trends(trends) => trends.advance(before, after, &mut self.features_buf),
-        }
+        let sensor = self.source.as_mut().expect("the node's sensor is taken out (TireNode::take_sensor)");
+        sensor.advance(before, after, temperature_c, &mut features);
         let sensed = start.map(|s| (s, std::time::Instant::now()));
-        for f in &self.features_buf {
+        self.consume(&features);
+        if let (Some(times), Some((start, sensed))) = (self.times.as_mut(), sensed) {
+            times.sensor += (sensed - start).as_secs_f64();
+            times.estimator += sensed.elapsed().as_secs_f64();
+        }
+        self.features_buf = features;
+        &self.passages
+    }
+
+    /// The estimating half of [`Self::advance`]: the passages its sensor
+    /// closed over the interval go through the estimator, each new estimate
+    /// updates the held estimate and the now-cast. Returns the passages.
+    pub fn consume(&mut self, features: &[Features]) -> &[Passage] {
+        self.passages.clear();
+        for f in features {
             let estimate = self.estimator.as_mut().and_then(|est| est.consume(f));
             if let Some(e) = &estimate {
                 self.nowcast.push(e);
@@ -189,15 +219,21 @@ impl TireNode {
             }
             self.passages.push(Passage { features: *f, estimate });
         }
-        if let (Some(times), Some((start, sensed))) = (self.times.as_mut(), sensed) {
-            times.sensor += (sensed - start).as_secs_f64();
-            times.estimator += sensed.elapsed().as_secs_f64();
-        }
-        self.passages_closed += self.features_buf.len() as u64;
-        if let Some(f) = self.features_buf.last() {
+        self.passages_closed += features.len() as u64;
+        if let Some(f) = features.last() {
             self.last_features = Some(*f);
         }
         &self.passages
+    }
+
+    /// Takes the sensing half out of the node (to run it elsewhere and hand
+    /// its features to [`Self::consume`]); [`Self::restore_sensor`] puts it back.
+    /// None if it is out already.
+    pub fn take_sensor(&mut self) -> Option<Sensor> {
+        self.source.take()
+    }
+    pub fn restore_sensor(&mut self, sensor: Sensor) {
+        self.source = Some(sensor);
     }
 
     /// The passages of the last [`Self::advance`].
@@ -234,24 +270,24 @@ impl TireNode {
         self.last_features.map_or_else(Quality::default, |f| f.quality)
     }
     /// The sensor unit (read-only: plots, tests, the raw signal tap); none
-    /// under the seed protocol.
+    /// under the seed protocol (or while the sensor is taken out).
     pub fn tire(&self) -> Option<&IntelligentTire> {
         match &self.source {
-            FeatureSource::Chain(tire) => Some(tire),
-            FeatureSource::Trends(_) => None,
+            Some(Sensor(FeatureSource::Chain(tire))) => Some(tire),
+            _ => None,
         }
     }
     /// Taps the raw sampled gauge signals ([`IntelligentTire::set_signal_tap`];
     /// the seed protocol has none).
     pub fn set_signal_tap(&mut self, on: bool) {
-        if let FeatureSource::Chain(tire) = &mut self.source {
+        if let Some(Sensor(FeatureSource::Chain(tire))) = &mut self.source {
             tire.set_signal_tap(on);
         }
     }
     pub fn take_signals(&mut self) -> Vec<(f64, Vec<f64>)> {
         match &mut self.source {
-            FeatureSource::Chain(tire) => tire.take_signals(),
-            FeatureSource::Trends(_) => Vec::new(),
+            Some(Sensor(FeatureSource::Chain(tire))) => tire.take_signals(),
+            _ => Vec::new(),
         }
     }
 }

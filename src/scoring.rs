@@ -210,6 +210,14 @@ impl ScoredWheel {
         self.node.advance(before, after, temperature_c);
     }
 
+    /// [`Self::advance`] with the node's sensing done elsewhere
+    /// ([`TireNode::take_sensor`]): `features` are the passages its sensor
+    /// closed over the interval that ends at `after`.
+    pub fn consume(&mut self, after: &TireState, features: &[Features]) {
+        self.scorer.truth(after);
+        self.node.consume(features);
+    }
+
     /// Scores the passages of the last advance: each estimate against the
     /// truth at its instant, then the held estimate and the now-cast against
     /// `after` (the truth at the step's end). `seen` gets every passage, with

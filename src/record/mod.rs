@@ -149,15 +149,17 @@ impl cosim::StepObserver for Fanout<'_> {
 
 /// `itire run`: one scenario, optional CSV output, summary on stdout.
 pub fn run_with_outputs(s: &Scenario, out: Option<&Path>, json: bool) -> Result<()> {
-    run_with_recording(s, out, None, json)
+    run_with_recording(s, out, None, json, false)
 }
 
-/// `itire run` with an optional Rerun recording (file, live viewer, spawned viewer).
+/// `itire run` with an optional Rerun recording (file, live viewer, spawned viewer);
+/// `sensor_thread`: [`RunOptions::pipeline`].
 pub fn run_with_recording(
     s: &Scenario,
     out: Option<&Path>,
     rerun_opts: Option<&self::rerun::RerunOptions>,
     json: bool,
+    sensor_thread: bool,
 ) -> Result<()> {
     // The recorder first: a bad --rrd/--spawn/--connect fails before any work.
     let mut rr = match rerun_opts {
@@ -181,6 +183,7 @@ pub fn run_with_recording(
         observer: if fan.0.is_empty() { None } else { Some(&mut fan as &mut dyn cosim::StepObserver) },
         progress: Some(&bar.bar),
         progress_tick: Some(&|| bar.tick()),
+        pipeline: sensor_thread,
         ..Default::default()
     };
     let result = cosim::run(s, options);
