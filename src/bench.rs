@@ -389,7 +389,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 let (cpu_p, rp) = best_of_process_cpu(a.repeat, pipelined);
                 rp?;
                 rep.figure("dlc80_pipelined_loop_s", tp);
-                rep.figure("loop_over_vehicle_pipelined", vehicle_rtf.map_or(f64::NAN, |v| v / (duration / tp)));
+                rep.figure(
+                    "loop_over_vehicle_pipelined",
+                    vehicle_rtf.map_or(f64::NAN, |v| v / (duration / tp)),
+                );
                 if let (Some(cpu_p), Some(v)) = (cpu_p, vehicle_cpu) {
                     rep.figure("dlc80_pipelined_loop_cpu_s", cpu_p);
                     rep.figure("loop_over_vehicle_pipelined_cpu", (cpu_p / duration) / (v / 10.0));

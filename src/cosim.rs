@@ -393,16 +393,7 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     // The tap and the phase clock read the sensor chains where they run: on
     // the loop's thread.
     let pipelined = options.pipeline && !tap && !options.time_phases;
-    let mut tail = LoopTail {
-        s,
-        options,
-        wheels,
-        summary,
-        trace,
-        tap,
-        step_index: 0,
-        last_progress: 0.0,
-    };
+    let mut tail = LoopTail { s, options, wheels, summary, trace, tap, step_index: 0, last_progress: 0.0 };
     let mut vehicle = VehicleLoop { s, maneuver: &mut maneuver, car: &mut car, state, after };
     if pipelined {
         run_pipelined(&mut vehicle, &mut tail)?;
@@ -489,7 +480,12 @@ impl LoopTail<'_, '_> {
     /// Finishes one step. `sensed`: the passages each wheel's sensor closed
     /// over the step, when the sensors ran elsewhere ([`run_pipelined`]);
     /// None: each node advances here, sensor and estimator.
-    fn finish_step(&mut self, r: &StepRecord, sensed: Option<&[Vec<Features>; 4]>, clock: &mut Option<PhaseClock>) {
+    fn finish_step(
+        &mut self,
+        r: &StepRecord,
+        sensed: Option<&[Vec<Features>; 4]>,
+        clock: &mut Option<PhaseClock>,
+    ) {
         let s = self.s;
         let (state, after) = (&r.state, &r.after);
         self.step_index += 1;
@@ -523,7 +519,8 @@ impl LoopTail<'_, '_> {
                     }
                 }
             });
-            self.summary.peak_slip_deg[k] = self.summary.peak_slip_deg[k].max(after[k].alpha.abs().to_degrees());
+            self.summary.peak_slip_deg[k] =
+                self.summary.peak_slip_deg[k].max(after[k].alpha.abs().to_degrees());
         }
         let summary = &mut self.summary;
         summary.max_ay_mps2 = summary.max_ay_mps2.max(state.ay.abs());

@@ -57,7 +57,13 @@ pub struct Sensor(FeatureSource);
 
 impl Sensor {
     /// Senses over (before.t, after.t], appending every passage that closed to `out`.
-    pub fn advance(&mut self, before: &TireState, after: &TireState, temperature_c: f64, out: &mut Vec<Features>) {
+    pub fn advance(
+        &mut self,
+        before: &TireState,
+        after: &TireState,
+        temperature_c: f64,
+        out: &mut Vec<Features>,
+    ) {
         match &mut self.0 {
             FeatureSource::Chain(tire) => tire.advance(before, after, temperature_c, out),
             FeatureSource::Trends(trends) => trends.advance(before, after, out),

@@ -434,8 +434,8 @@ impl IntelligentTire {
                     ctr += 1;
                     if ctr == dec {
                         ctr = 0;
-                        let t = t_first + j as f64 * dt_syn;
-                        let w = w_first + j as f64 * dw;
+                        let t = t_first + chunk_index(j) * dt_syn;
+                        let w = w_first + chunk_index(j) * dw;
                         block_t[k] = t;
                         // The encoder reads the spin angle; align it with the delayed signal.
                         block_enc[k] = encoder_angle(counts, scale, psi0 + dpsi * w) - (om0 + dom * w) * gd;
@@ -461,7 +461,7 @@ impl IntelligentTire {
                 // Away from the patch only the offset remains (kernels < 0.02 µε).
                 let dos = b.os - a.os;
                 for (j, v) in e.iter_mut().enumerate() {
-                    *v = a.os + dos * (w_first + j as f64 * dw);
+                    *v = a.os + dos * (w_first + chunk_index(j) * dw);
                 }
                 // The spin angle is linear in j within the chunk, so the in-patch
                 // samples form one index range.
@@ -483,8 +483,8 @@ impl IntelligentTire {
                 let jhi = strain::fast_floor(hi).min(n as f64 - 1.0);
                 if jlo <= jhi {
                     for (j, v) in e.iter_mut().enumerate().take(jhi as usize + 1).skip(jlo as usize) {
-                        let w = w_first + j as f64 * dw;
-                        *v = self.model.eval(i, &a.lerp(&b, w), r0 * (x0 + dx * j as f64));
+                        let w = w_first + chunk_index(j) * dw;
+                        *v = self.model.eval(i, &a.lerp(&b, w), r0 * (x0 + dx * chunk_index(j)));
                     }
                 }
                 let outs = &mut self.block[i * CHUNK..(i + 1) * CHUNK];
@@ -536,6 +536,15 @@ fn encoder_angle(counts: u32, scale: (f64, f64), psi: f64) -> f64 {
 
 /// Synthesis samples per processing block.
 const CHUNK: usize = 256;
+
+/// Sample `j` (< [`CHUNK`]) of a chunk as a float: the same value as
+/// `j as f64`, by the one-instruction signed conversion (from `usize` the
+/// compiler needs several, and the loops over a chunk did not vectorize).
+#[inline(always)]
+fn chunk_index(j: usize) -> f64 {
+    debug_assert!(j < CHUNK);
+    j as i32 as f64
+}
 
 /// Throughput of one tire (3 gauges, modern preset, 80 km/h, 750 N, a little
 /// slip and traction) over `seconds_of_driving` of simulated time in 1 ms
