@@ -22,7 +22,8 @@ pub struct BenchArgs {
     pub repeat: usize,
     /// Print the figures as one JSON object (keys below) on standard output; the text goes to
     /// standard error as progress. Keys include `loop_over_vehicle` (the DLC at 80 km/h in the
-    /// loop against the vehicle alone), `startup_s` (loading vehicle, tires, sensor and
+    /// loop against the vehicle alone; `loop_over_vehicle_pipelined` the same run with the sensor
+    /// chains on a second thread, `itire run --sensor-thread`), `startup_s` (loading vehicle, tires, sensor and
     /// estimator), `dlc80_loop_s` (that run's in-bench wall time), `process_over_loop` (a whole
     /// `itire run dlc --speed-kmh 80` process against it), `fuzzy_over_fuzzylite` (where the
     /// `fuzzylite` command is installed) and `estimator_load_s`.

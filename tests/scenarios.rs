@@ -211,3 +211,80 @@ fn timing_the_phases_leaves_the_run_unchanged() {
     let json = |r: &RunResult| serde_json::to_string(&(&r.summary, &r.scores)).unwrap();
     assert_eq!(json(&plain), json(&timed));
 }
+
+/// `itire run --sensor-thread` (the sensor chains on a second thread,
+/// `RunOptions::pipeline`) writes the serial loop's files bit for bit.
+#[test]
+fn the_sensor_thread_gives_the_serial_runs_files() {
+    let base = std::env::temp_dir().join(format!("itire-pipe-{}", std::process::id()));
+    let mut outputs = Vec::new();
+    for flag in [None, Some("--sensor-thread")] {
+        let dir = base.join(if flag.is_some() { "pipelined" } else { "serial" });
+        let mut args =
+            vec!["run", "lc", "--speed-kmh", "50", "--seed", "7", "--json", "--out", dir.to_str().unwrap()];
+        args.extend(flag);
+        let out = itire(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let files: Vec<Vec<u8>> = ["timeseries.csv", "features.csv", "estimates.csv"]
+            .iter()
+            .map(|f| std::fs::read(dir.join(f)).unwrap())
+            .collect();
+        outputs.push((out.stdout, files));
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    assert!(outputs[0].1[1].len() > 10_000, "features.csv holds the passages");
+    assert!(outputs[0] == outputs[1], "the pipelined run's outputs differ from the serial run's");
+}
+
+/// What an observer sees, in order (a digest of every call).
+#[derive(Default)]
+struct CallLog(Vec<String>);
+
+impl cosim::StepObserver for CallLog {
+    fn step(
+        &mut self,
+        car: &itire::vehicle::CarState,
+        _controls: &itire::vehicle::Controls,
+        tires: &[itire::types::TireState; 4],
+        held: &[Option<itire::types::Estimate>; 4],
+        _nowcast: &[Option<itire::types::Estimate>; 4],
+    ) {
+        self.0.push(format!("step {:?} {:?} {:?}", car.t, tires[0].fy, held.map(|e| e.map(|e| e.fy))));
+    }
+    fn features(&mut self, f: &itire::types::Features) {
+        self.0.push(format!("features {:?} {:?} {:?}", f.wheel, f.t, f.values));
+    }
+    fn estimate(
+        &mut self,
+        e: &itire::types::Estimate,
+        released: f64,
+        _truth: Option<&itire::types::TireState>,
+    ) {
+        self.0.push(format!("estimate {:?} {:?} {released:?}", e.t, e.fy));
+    }
+    fn abort(&mut self, error: &itire::Error) {
+        self.0.push(format!("abort {error}"));
+    }
+}
+
+/// The pipelined loop calls an observer as the serial loop does, call for
+/// call, also when the run stops with an error part-way (here the safety
+/// stop after 1.5 s): the steps before the error are finished, none after.
+#[test]
+fn the_pipelined_loop_observes_and_fails_as_the_serial_loop() {
+    let mut s =
+        Scenario::load(&default_vehicle_path(), &maneuver_path("lc"), Some(80.0), 1, None).expect("scenario");
+    s.settings.max_duration = 1.5;
+    let mut logs = Vec::new();
+    for pipeline in [false, true] {
+        let mut log = CallLog::default();
+        let r = cosim::run(&s, RunOptions { observer: Some(&mut log), pipeline, ..Default::default() });
+        let err = r.err().expect("the safety stop ends the run");
+        assert!(err.to_string().contains("did not finish within 1.5 s"), "{err}");
+        logs.push(log.0);
+    }
+    assert!(logs[0].iter().filter(|l| l.starts_with("features")).count() > 50, "{} calls", logs[0].len());
+    assert!(logs[0].last().is_some_and(|l| l.starts_with("abort")));
+    assert_eq!(logs[0].len(), logs[1].len());
+    assert!(logs[0] == logs[1], "the observer's calls differ");
+}
