@@ -78,6 +78,7 @@ struct Station {
     off_next: f64,
     win_theta: Vec<f64>,
     win_t: Vec<f64>,
+    /// The search window keeps every `stride`-th sample (1, doubled while crawling).
     stride: usize,
     stride_ctr: usize,
     n_patch: usize,
@@ -410,7 +411,9 @@ impl Context {
                 if th.abs() < half {
                     st.n_patch += 1;
                 }
-                let store = st.stride_ctr.is_multiple_of(st.stride);
+                // The stride is a power of two: a mask, not a division per sample.
+                debug_assert!(st.stride.is_power_of_two());
+                let store = st.stride_ctr & (st.stride - 1) == 0;
                 st.stride_ctr += 1;
                 if store && st.win_t.len() == self.cfg.buffer_capacity {
                     // Crawling: keep every other sample, store half as often.
