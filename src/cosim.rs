@@ -568,40 +568,93 @@ struct Batch {
     features: Vec<[Vec<Features>; 4]>,
 }
 
+impl Batch {
+    /// Advances each wheel's sensor over the batch's steps, in order.
+    fn sense(&mut self, sensors: &mut [crate::node::Sensor], temperature_c: f64) {
+        self.features.resize_with(self.records.len(), Default::default);
+        for (r, features) in self.records.iter().zip(&mut self.features) {
+            for (k, sensor) in sensors.iter_mut().enumerate() {
+                features[k].clear();
+                sensor.advance(&r.before[k], &r.after[k], temperature_c, &mut features[k]);
+            }
+        }
+    }
+}
+
+/// A lock of the pipelined loop (poisoned only if the other thread panicked).
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().expect("a thread of the pipelined loop panicked")
+}
+
+/// The batches handed to the sensor thread and not yet taken.
+struct Handover {
+    queue: std::collections::VecDeque<Batch>,
+    closed: bool,
+}
+
 /// The loop with the four sensors on a second thread ([`RunOptions::pipeline`]):
 /// this thread drives the car a batch ahead and finishes each step
-/// ([`LoopTail::finish_step`]) once the sensor thread has sensed it. Each
-/// sensor sees the same intervals in the same order and every step is
-/// finished in order, so the outputs are those of the serial loop bit for bit
-/// whatever the threads' timing; an error of the car is returned after the
-/// steps before it are finished, as the serial loop does.
+/// ([`LoopTail::finish_step`]) once its batch is sensed. A batch the sensor
+/// thread has not taken when this thread needs it (that thread is waiting for
+/// a core) is sensed here instead, so a busy machine costs little more than
+/// the one-thread loop. Batches are taken in order, and whoever takes one
+/// holds the sensors before the next can be taken: each sensor sees the same
+/// intervals in the same order and every step is finished in order, so the
+/// outputs are the serial loop's bit for bit whatever the threads' timing. An
+/// error of the car is returned after the steps before it are finished, as
+/// the serial loop does.
 fn run_pipelined(vehicle: &mut VehicleLoop<'_>, tail: &mut LoopTail<'_, '_>) -> Result<()> {
+    use std::sync::{Condvar, Mutex};
     let temperature_c = vehicle.s.car.settings.tire_temperature_c;
-    let mut sensors: Vec<crate::node::Sensor> = tail
+    let sensors: Vec<crate::node::Sensor> = tail
         .wheels
         .iter_mut()
         .map(|w| w.node.take_sensor().expect("each node holds its sensor before the loop"))
         .collect();
+    let sensors = Mutex::new(sensors);
+    let handover = Mutex::new(Handover { queue: Default::default(), closed: false });
+    let handed = Condvar::new();
+    let (to_loop, sensed) = std::sync::mpsc::channel::<Batch>();
     let mut no_clock = None;
-    let (to_sensors, batches) = std::sync::mpsc::sync_channel::<Batch>(2);
-    let (to_loop, sensed) = std::sync::mpsc::sync_channel::<Batch>(2);
-    let (stopped, sensors) = std::thread::scope(|scope| {
-        let worker = scope.spawn(move || {
-            for mut b in batches {
-                b.features.resize_with(b.records.len(), Default::default);
-                for (r, features) in b.records.iter().zip(&mut b.features) {
-                    for (k, sensor) in sensors.iter_mut().enumerate() {
-                        features[k].clear();
-                        sensor.advance(&r.before[k], &r.after[k], temperature_c, &mut features[k]);
+    let stopped = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            loop {
+                let mut h = lock(&handover);
+                let mut b = loop {
+                    if let Some(b) = h.queue.pop_front() {
+                        break b;
                     }
-                }
+                    if h.closed {
+                        return;
+                    }
+                    h = handed.wait(h).expect("the loop thread panicked");
+                };
+                // Hold the sensors before letting go of the queue: batches are
+                // sensed in the order they are taken.
+                let mut sensors = lock(&sensors);
+                drop(h);
+                b.sense(&mut sensors, temperature_c);
+                drop(sensors);
                 if to_loop.send(b).is_err() {
-                    break;
+                    return;
                 }
             }
-            sensors
         });
+        // Closes the handover when this thread leaves the scope, by a panic too
+        // (the sensor thread would otherwise wait for batches forever).
+        struct Close<'a>(&'a Mutex<Handover>, &'a Condvar);
+        impl Drop for Close<'_> {
+            fn drop(&mut self) {
+                if let Ok(mut h) = self.0.lock() {
+                    h.closed = true;
+                }
+                self.1.notify_one();
+            }
+        }
+        let _close = Close(&handover, &handed);
         let mut stopped = None;
+        // Batches handed over and not yet finished, oldest first in the queue
+        // or with the sensor thread.
         let mut in_flight = 0usize;
         let mut spare: Vec<Batch> = Vec::new();
         loop {
@@ -618,14 +671,24 @@ fn run_pipelined(vehicle: &mut VehicleLoop<'_>, tail: &mut LoopTail<'_, '_>) -> 
             }
             let last = stopped.is_some() || vehicle.maneuver.finished();
             if !b.records.is_empty() {
-                if to_sensors.send(b).is_err() {
-                    break;
-                }
+                lock(&handover).queue.push_back(b);
+                handed.notify_one();
                 in_flight += 1;
             }
             // Finish the older batch while the sensor thread works on the newer.
             while in_flight > usize::from(!last) {
-                let Ok(b) = sensed.recv() else { break };
+                let mut h = lock(&handover);
+                let b = if h.queue.len() == in_flight {
+                    // Not taken yet: sense it here.
+                    let mut b = h.queue.pop_front().expect("a batch in the queue");
+                    let mut sensors = lock(&sensors);
+                    drop(h);
+                    b.sense(&mut sensors, temperature_c);
+                    b
+                } else {
+                    drop(h);
+                    sensed.recv().expect("the sensor thread hands back every batch it takes")
+                };
                 in_flight -= 1;
                 for (r, features) in b.records.iter().zip(&b.features) {
                     tail.finish_step(r, Some(features), &mut no_clock);
@@ -636,12 +699,9 @@ fn run_pipelined(vehicle: &mut VehicleLoop<'_>, tail: &mut LoopTail<'_, '_>) -> 
                 break;
             }
         }
-        drop(to_sensors);
-        match worker.join() {
-            Ok(sensors) => (stopped, sensors),
-            Err(panic) => std::panic::resume_unwind(panic),
-        }
+        stopped
     });
+    let sensors = sensors.into_inner().expect("the sensor thread panicked");
     for (w, sensor) in tail.wheels.iter_mut().zip(sensors) {
         w.node.restore_sensor(sensor);
     }
