@@ -279,7 +279,7 @@ fn the_pipelined_loop_observes_and_fails_as_the_serial_loop() {
     for pipeline in [false, true] {
         let mut log = CallLog::default();
         let r = cosim::run(&s, RunOptions { observer: Some(&mut log), pipeline, ..Default::default() });
-        let err = r.err().expect("the safety stop ends the run");
+        let err = r.expect_err("the safety stop ends the run");
         assert!(err.to_string().contains("did not finish within 1.5 s"), "{err}");
         logs.push(log.0);
     }
