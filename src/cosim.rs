@@ -163,7 +163,7 @@ pub struct RunOptions<'a> {
     pub time_phases: bool,
     /// Run the four sensor chains on a second thread, pipelined with the
     /// vehicle ([`run_pipelined`]): the same outputs bit for bit, less wall
-    /// time where a second core is free, a little more CPU time. Ignored
+    /// time where a second core is free, about the same CPU time. Ignored
     /// (the loop stays on one thread) with `time_phases` or an observer that
     /// taps the raw signals.
     pub pipeline: bool,
@@ -558,7 +558,7 @@ impl LoopTail<'_, '_> {
 }
 
 /// Vehicle steps per batch handed to the sensor thread: long enough that a
-/// hand-over (two channel messages) is a small part of a batch's work.
+/// hand-over (a lock, a wake-up, a message back) is a small part of a batch's work.
 const PIPELINE_BATCH: usize = 32;
 
 /// A batch of vehicle steps and, once sensed, each step's passages per wheel.
