@@ -274,7 +274,7 @@ impl cosim::StepObserver for CallLog {
 fn the_pipelined_loop_observes_and_fails_as_the_serial_loop() {
     let mut s =
         Scenario::load(&default_vehicle_path(), &maneuver_path("lc"), Some(80.0), 1, None).expect("scenario");
-    s.settings.max_duration = 1.5;
+    s.car.settings.max_duration = 1.5;
     let mut logs = Vec::new();
     for pipeline in [false, true] {
         let mut log = CallLog::default();
