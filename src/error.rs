@@ -229,7 +229,8 @@ pub fn text_lines(text: &str) -> impl Iterator<Item = &str> {
         if rest.is_empty() {
             return None;
         }
-        let (line, next) = match rest.find(['\n', '\r']) {
+        // By bytes (both ends are ASCII): a char pattern decodes every character.
+        let (line, next) = match rest.bytes().position(|b| b == b'\n' || b == b'\r') {
             None => (rest, ""),
             Some(i) => (&rest[..i], &rest[i + if rest[i..].starts_with("\r\n") { 2 } else { 1 }..]),
         };
@@ -256,7 +257,10 @@ pub fn read_input_capped(path: &Path, cap: u64) -> Result<String, InputError> {
     if file.metadata().is_ok_and(|m| m.is_dir()) {
         return Err(InputError::new(path, "is a folder: expected a file"));
     }
-    let mut bytes = Vec::new();
+    // Sized once from the file's length (read_to_end through `take` would
+    // grow and copy it in steps), still bounded by the cap.
+    let len = file.metadata().map_or(0, |m| m.len());
+    let mut bytes = Vec::with_capacity(len.min(cap + 1) as usize + 1);
     file.take(cap + 1).read_to_end(&mut bytes).map_err(cannot)?;
     if bytes.len() as u64 > cap {
         return Err(InputError::new(

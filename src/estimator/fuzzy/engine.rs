@@ -204,33 +204,50 @@ impl Engine {
         for v in &def.outputs {
             out_off.push(out_off.last().unwrap() + v.terms.len());
         }
-        let out_tz: Vec<Option<[f64; 4]>> =
-            def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect();
+        // The centroid tables only for engines with a Mamdani output: a
+        // learned Takagi–Sugeno block has one term per rule, and these would
+        // be most of its memory (and of its loading time, in page faults).
+        let mamdani = def.outputs.iter().any(|v| !v.defuzz.is_sugeno());
+        let out_tz: Vec<Option<[f64; 4]>> = if mamdani {
+            def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.as_trapezoid())).collect()
+        } else {
+            Vec::new()
+        };
         let out_tz_lin: Vec<[f64; 4]> = out_tz.iter().map(|t| t.unwrap_or([0.0; 4])).collect();
-        let out_chain_terms = def
-            .outputs
-            .iter()
-            .flat_map(|v| {
-                v.terms.iter().map(|t| {
-                    t.as_trapezoid().map(|z| defuzz::ChainTerm::new(z, t.height)).unwrap_or_default()
-                })
-            })
-            .collect();
         let out_const =
             def.outputs.iter().flat_map(|v| v.terms.iter().map(|t| t.mf.constant().unwrap_or(0.0))).collect();
         let linear_of = |t: &super::terms::Term| match t.mf {
             Mf::Linear(f) => Some(f),
             _ => None,
         };
-        let out_linear = def.outputs.iter().flat_map(|v| v.terms.iter().map(linear_of)).collect();
-        let out_has_linear =
+        let out_has_linear: Vec<bool> =
             def.outputs.iter().map(|v| v.terms.iter().any(|t| linear_of(t).is_some())).collect();
-        let out_chain = (0..def.outputs.len())
+        // Read only for outputs with a linear term.
+        let out_linear = if out_has_linear.contains(&true) {
+            def.outputs.iter().flat_map(|v| v.terms.iter().map(linear_of)).collect()
+        } else {
+            Vec::new()
+        };
+        let out_chain: Vec<bool> = (0..def.outputs.len())
             .map(|o| {
-                out_tz[out_off[o]..out_off[o + 1]].iter().all(|t| t.is_some())
+                mamdani
+                    && out_tz[out_off[o]..out_off[o + 1]].iter().all(|t| t.is_some())
                     && defuzz::is_chain(&out_tz_lin[out_off[o]..out_off[o + 1]])
             })
             .collect();
+        // Read only by the chain centroid.
+        let out_chain_terms = if out_chain.contains(&true) {
+            def.outputs
+                .iter()
+                .flat_map(|v| {
+                    v.terms.iter().map(|t| {
+                        t.as_trapezoid().map(|z| defuzz::ChainTerm::new(z, t.height)).unwrap_or_default()
+                    })
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let table = build_table(&def);
         if def.outputs.iter().any(|o| o.aggregation == SNorm::Probor) {
             // Build the Gauss–Legendre table now, not on the first inference.
@@ -751,11 +768,12 @@ fn build_table(def: &EngineDef) -> Option<Table> {
         return None;
     }
     let mut cell_of = Vec::with_capacity(def.rules.len());
+    let mut seen = vec![false; n];
     for r in &def.rules {
         if r.antecedent.len() != n || (n > 1 && r.connective != Connective::And) {
             return None;
         }
-        let mut seen = vec![false; n];
+        seen.fill(false);
         let mut cell = 0;
         for p in &r.antecedent {
             if p.negated || seen[p.input] {

@@ -124,16 +124,34 @@ fn unquote(v: &str) -> String {
     unquoted(v).to_string()
 }
 
+/// `v` trimmed, without its leading and trailing quotes (`trim_matches('\'')`,
+/// by bytes: a quote is ASCII, so the cuts fall on character boundaries).
 fn unquoted(v: &str) -> &str {
-    v.trim().trim_matches('\'')
+    let v = v.trim();
+    let b = v.as_bytes();
+    let start = b.iter().position(|&c| c != b'\'').unwrap_or(b.len());
+    let end = b.iter().rposition(|&c| c != b'\'').map_or(start, |i| i + 1);
+    &v[start..end]
 }
 
-/// Parses FIS text; `file` is only used in error messages.
 /// The most inputs (or outputs) a `.fis` may number: sections are held by
 /// number, so `[Input99999999]` must not size a table.
 const MAX_VARIABLES: usize = 1024;
 
+/// Parses FIS text; `file` is only used in error messages.
 pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
+    parse_with(text, file, true)
+}
+
+/// [`parse`] with every rule line read by the general rule reader: the
+/// reference the plain-line scanner is checked against (tests, fuzzing).
+#[doc(hidden)]
+pub fn parse_reference(text: &str, file: &Path) -> Result<EngineDef, InputError> {
+    parse_with(text, file, false)
+}
+
+/// `fast`: plain rule lines go through [`parse_rule_plain`].
+fn parse_with(text: &str, file: &Path, fast: bool) -> Result<EngineDef, InputError> {
     let err = |line: usize, key: &str, msg: String| InputError::new(file, msg).at_line(line).field(key);
     let mut sec = Sec::None;
     let mut name = String::new();
@@ -255,7 +273,14 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
                 match key {
                     "Name" => v.name = Some(unquote(value)),
                     "Range" => v.range = Some(parse_range(value).map_err(|m| err(ln, key, m))?),
-                    "NumMFs" => v.num_mfs = Some((int(value)?, ln)),
+                    "NumMFs" => {
+                        let n = int(value)?;
+                        // A learned block's output has one term per rule: room
+                        // for them at once, bounded by what the text can hold
+                        // (an MF line is longer than 16 bytes).
+                        v.terms.reserve(n.min(text.len() / 16).saturating_sub(v.terms.len()));
+                        v.num_mfs = Some((n, ln));
+                    }
                     "LockRange" => v.lock_range = flag(value)?,
                     "Enabled" => {
                         if !flag(value)? {
@@ -404,10 +429,7 @@ pub fn parse(text: &str, file: &Path) -> Result<EngineDef, InputError> {
             return Err(err(ln, what, format!("{what}={n} but {} sections found", declared[k])));
         }
     }
-    let mut numbers = (Vec::new(), Vec::new());
-    for &(ln, text) in &rule_lines {
-        def.rules.push(parse_rule(text, &def, &mut numbers).map_err(|(kw, m)| err(ln, &kw, m))?);
-    }
+    def.rules = parse_rules(&rule_lines, &def, fast).map_err(|(ln, kw, m)| err(ln, &kw, m))?;
     if let Some((n, ln)) = counts[2]
         && n != def.rules.len()
     {
@@ -487,6 +509,122 @@ fn parse_mf(v: &str, params: &mut Vec<f64>) -> Result<Term, String> {
     let t = Term::new(name, mf);
     t.validate()?;
     Ok(t)
+}
+
+/// Rule lines handled by one task: a learned block's 28 561 rules parse on
+/// every core.
+const RULES_PER_TASK: usize = 4096;
+
+/// The rules of `lines` (`(line number, text)`, comments stripped and
+/// trimmed), in order; `fast` tries [`parse_rule_plain`] first. The error is
+/// the first in file order: `(line, keyword, message)`.
+fn parse_rules(
+    lines: &[(usize, &str)],
+    def: &EngineDef,
+    fast: bool,
+) -> Result<Vec<Rule>, (usize, String, String)> {
+    use rayon::prelude::*;
+    let n_terms_in: Vec<usize> = def.inputs.iter().map(|v| v.terms.len()).collect();
+    let n_terms_out: Vec<usize> = def.outputs.iter().map(|v| v.terms.len()).collect();
+    let chunk = |lines: &[(usize, &str)]| -> Result<Vec<Rule>, (usize, String, String)> {
+        let mut numbers = (Vec::new(), Vec::new());
+        let mut rules = Vec::with_capacity(lines.len());
+        for &(ln, text) in lines {
+            let plain =
+                if fast { parse_rule_plain(text.as_bytes(), &n_terms_in, &n_terms_out) } else { None };
+            match plain {
+                Some(r) => rules.push(r),
+                None => rules.push(parse_rule(text, def, &mut numbers).map_err(|(kw, m)| (ln, kw, m))?),
+            }
+        }
+        Ok(rules)
+    };
+    if lines.len() <= RULES_PER_TASK {
+        return chunk(lines);
+    }
+    let parts: Vec<_> = lines.par_chunks(RULES_PER_TASK).map(chunk).collect();
+    let mut rules = Vec::with_capacity(lines.len());
+    for part in parts {
+        rules.extend(part?);
+    }
+    Ok(rules)
+}
+
+/// The common rule line, `i1 … iN, o1 … oM (w) : c` with plain decimal
+/// indices (no `-`), each within its variable's terms, blanks between them
+/// and `c` the digit 1 or 2: read byte by byte, without a float parse per
+/// index. `None` for anything else, which [`parse_rule`] then reads (and words
+/// the error of): both give the same rule for every line this accepts.
+fn parse_rule_plain(line: &[u8], n_terms_in: &[usize], n_terms_out: &[usize]) -> Option<Rule> {
+    let mut p = 0;
+    let blank = |p: &mut usize| {
+        while *p < line.len() && matches!(line[*p], b' ' | b'\t') {
+            *p += 1;
+        }
+    };
+    // An index: 1 to 9 digits, then a blank or the byte that ends the list.
+    let index = |p: &mut usize, n: usize| -> Option<usize> {
+        let start = *p;
+        let mut k = 0usize;
+        while *p < line.len() && line[*p].is_ascii_digit() {
+            k = k * 10 + (line[*p] - b'0') as usize;
+            *p += 1;
+        }
+        let len = *p - start;
+        (len >= 1 && len <= 9 && k <= n).then_some(k)
+    };
+    let mut antecedent = Vec::with_capacity(n_terms_in.len());
+    for (i, &n) in n_terms_in.iter().enumerate() {
+        blank(&mut p);
+        let k = index(&mut p, n)?;
+        if p < line.len() && !matches!(line[p], b' ' | b'\t' | b',') {
+            return None;
+        }
+        if k > 0 {
+            antecedent.push(Proposition { input: i, term: k - 1, negated: false });
+        }
+    }
+    blank(&mut p);
+    if line.get(p) != Some(&b',') {
+        return None;
+    }
+    p += 1;
+    let mut consequent = Vec::with_capacity(n_terms_out.len());
+    for (o, &n) in n_terms_out.iter().enumerate() {
+        blank(&mut p);
+        let k = index(&mut p, n)?;
+        if p < line.len() && !matches!(line[p], b' ' | b'\t' | b'(') {
+            return None;
+        }
+        if k > 0 {
+            consequent.push((o, k - 1));
+        }
+    }
+    blank(&mut p);
+    if line.get(p) != Some(&b'(') {
+        return None;
+    }
+    let close = p + 1 + line[p + 1..].iter().position(|&b| b == b')')?;
+    let weight = match &line[p + 1..close] {
+        b"1.0" | b"1" => 1.0,
+        w => parse_num(std::str::from_utf8(w).ok()?).ok()?,
+    };
+    if !(weight.is_finite() && weight >= 0.0) {
+        return None;
+    }
+    p = close + 1;
+    blank(&mut p);
+    if line.get(p) != Some(&b':') {
+        return None;
+    }
+    p += 1;
+    blank(&mut p);
+    let connective = match line.get(p..)? {
+        b"1" => Connective::And,
+        b"2" => Connective::Or,
+        _ => return None,
+    };
+    Some(Rule { antecedent, connective, consequent, weight })
 }
 
 /// `i1 … iN, o1 … oM (w) : c`; errors return `(keyword, message)`.
