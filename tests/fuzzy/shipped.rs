@@ -272,3 +272,95 @@ fn a_compact_calibration_fits_a_tire_module() {
         }
     }
 }
+
+/// The `.fis` reader's plain-rule scanner (the fast path the shipped blocks
+/// take) gives the same engine as the general rule reader on every shipped
+/// block of both presets.
+#[test]
+fn the_plain_rule_scanner_reads_every_shipped_block_as_the_general_reader() {
+    use itire::estimator::fuzzy::fis;
+    for preset in ["estimator", "estimator-seed-daq"] {
+        let files = shipped_blocks(preset);
+        assert!(files.len() >= 8, "{preset}: {} blocks", files.len());
+        for file in files {
+            let text = std::fs::read_to_string(&file).unwrap();
+            let fast = fis::parse(&text, &file).unwrap();
+            let reference = fis::parse_reference(&text, &file).unwrap();
+            assert!(fast.rules.len() > 100, "{}: {} rules", file.display(), fast.rules.len());
+            // By their debug text: a NaN default equals itself there, and
+            // every number is written in its shortest exact form.
+            assert!(
+                format!("{fast:?}") == format!("{reference:?}"),
+                "{}: the two readers differ",
+                file.display()
+            );
+        }
+    }
+}
+
+/// On rule lines off the plain path (negation, hedges, out-of-range or
+/// overlong indices, other connectives and weights, odd blanks, missing
+/// parts), the scanner hands over to the general reader: same engine or same
+/// error, and with errors in several parallel chunks of a 28 561-rule block
+/// the first in the file is reported.
+#[test]
+fn the_plain_rule_scanner_agrees_with_the_general_reader_off_its_path() {
+    use itire::estimator::fuzzy::fis;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("vehicles/f3/estimator/front");
+    let file = dir.join("fx.fis");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let rules_at = text.lines().position(|l| l == "[Rules]").unwrap() + 1;
+    let variants = [
+        "-1 1 1 1, 1 (1.0) : 1",
+        "1 -0 1 1, 1 (1.0) : 1",
+        "1 1.5 1 1, 1 (1.0) : 1",
+        "1 1 1 14, 1 (1.0) : 1",
+        "0 0 0 0, 1 (1.0) : 1",
+        "1 1 1 1, 0 (1.0) : 1",
+        "1 1 1 1, 28562 (1.0) : 1",
+        "1 1 1 0000000001, 1 (1.0) : 1",
+        "1 1 1 01, 01 (1.0) : 1",
+        "+1 1 1 1, 1 (1.0) : 1",
+        "1 1 1 1 1, 1 (1.0) : 1",
+        "1 1 1, 1 (1.0) : 1",
+        "1 1 1 1, 1 2 (1.0) : 1",
+        "1 1 1 1, 1 (0.5) : 1",
+        "1 1 1 1, 1 ( 0.25 ) : 2",
+        "1 1 1 1, 1 (-1) : 1",
+        "1 1 1 1, 1 (inf) : 1",
+        "1 1 1 1, 1 (1.0) : 1.0",
+        "1 1 1 1, 1 (1.0) : 3",
+        "1 1 1 1, 1 (1.0) :1",
+        "1\t1 1 1,1(1):2",
+        "1 1 1 1, 1 (1.0)",
+        "1 1 1 1, 1 1.0) : 1",
+        "1 1 1 1 1 (1.0) : 1",
+        "1 1 1 1x, 1 (1.0) : 1",
+        "1 1 1 1, 1 (1.0) : 1 1",
+        "1 1 1 1, 1, 1 (1.0) : 1",
+    ];
+    let edit = |edits: &[(usize, &str)]| -> String {
+        let mut lines: Vec<&str> = text.lines().collect();
+        for &(k, v) in edits {
+            lines[rules_at + k] = v;
+        }
+        lines.join("\n")
+    };
+    let outcome = |t: &str, fast: bool| {
+        let parsed = if fast { fis::parse(t, &file) } else { fis::parse_reference(t, &file) };
+        // Debug text: NaN defaults compare equal, numbers are exact.
+        parsed.map(|d| format!("{d:?}")).map_err(|e| e.to_string())
+    };
+    for v in variants {
+        // In the first chunk and in a later one.
+        for k in [3, 20_000] {
+            let t = edit(&[(k, v)]);
+            let (fast, reference) = (outcome(&t, true), outcome(&t, false));
+            assert!(fast == reference, "rule `{v}` at {k}: {:?} against {:?}", fast.err(), reference.err());
+        }
+    }
+    let t = edit(&[(25_000, "1 1 1 99, 1 (1.0) : 1"), (9_000, "1 1 1 1, 1 (1.0) : 7")]);
+    let fast = outcome(&t, true).unwrap_err();
+    assert_eq!(fast, outcome(&t, false).unwrap_err());
+    assert!(fast.contains(&format!("fx.fis:{}:", rules_at + 9_000 + 1)), "{fast}");
+}

@@ -459,6 +459,15 @@ fn parse_numbers_into(v: &str, out: &mut Vec<f64>) -> Result<(), String> {
         .and_then(|s| s.strip_suffix(']'))
         .ok_or_else(|| format!("expected `[numbers]`, found `{v}`"))?;
     out.clear();
+    if inner.is_ascii() {
+        // By bytes: the separators `char::is_whitespace` and `,` of ASCII text.
+        let separator = |b: &u8| matches!(b, b' ' | b'\t' | b'\n' | b'\x0b' | b'\x0c' | b'\r' | b',');
+        for t in inner.as_bytes().split(separator).filter(|s| !s.is_empty()) {
+            // ASCII, so a valid `str`.
+            out.push(parse_num(std::str::from_utf8(t).map_err(|e| e.to_string())?)?);
+        }
+        return Ok(());
+    }
     for t in inner.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()) {
         out.push(parse_num(t)?);
     }
