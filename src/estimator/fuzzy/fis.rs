@@ -580,7 +580,7 @@ fn parse_rule_plain(line: &[u8], n_terms_in: &[usize], n_terms_out: &[usize]) ->
             *p += 1;
         }
         let len = *p - start;
-        (len >= 1 && len <= 9 && k <= n).then_some(k)
+        ((1..=9).contains(&len) && k <= n).then_some(k)
     };
     let mut antecedent = Vec::with_capacity(n_terms_in.len());
     for (i, &n) in n_terms_in.iter().enumerate() {
