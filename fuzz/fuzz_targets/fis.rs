@@ -14,7 +14,10 @@ fuzz_target!(|data: &[u8]| {
         // Debug text: NaN defaults compare equal, numbers are exact.
         let fast = fis::parse(&t, path).map(|d| format!("{d:?}")).map_err(|e| e.to_string());
         let reference = fis::parse_reference(&t, path).map(|d| format!("{d:?}")).map_err(|e| e.to_string());
-        assert!(fast == reference, "the plain-rule scanner and the general reader differ: {fast:?} / {reference:?}");
+        assert!(
+            fast == reference,
+            "the plain-rule scanner and the general reader differ: {fast:?} / {reference:?}"
+        );
     }
     let parsed = text(path, data).and_then(|t| Ok(fis::parse(&t, path)?));
     if let Some(def) = check(parsed, |f| f == path, Needs::File) {
