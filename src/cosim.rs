@@ -162,7 +162,7 @@ pub struct RunOptions<'a> {
     /// at every phase boundary, a few per cent of a run.
     pub time_phases: bool,
     /// Run the four sensor chains on a second thread, pipelined with the
-    /// vehicle ([`run_pipelined`]): the same outputs bit for bit, less wall
+    /// vehicle (docs/speed.md, "The sensor thread"): the same outputs bit for bit, less wall
     /// time where a second core is free, about the same CPU time. Ignored
     /// (the loop stays on one thread) with `time_phases` or an observer that
     /// taps the raw signals.
