@@ -23,7 +23,7 @@ pub enum RuleBase {
     Grid,
     /// Takagi–Sugeno blocks on coarse grids, linear consequents for Fz, Fx
     /// and the offsets' Fy, constants for α and the peaks' Fy (≤ 500 rules
-    /// each, ≤ 256 KB per axle; loads in ~8 ms instead of 50–200), fitted by one
+    /// each, ≤ 256 KB per axle; loads in ~3 ms instead of 50–200), fitted by one
     /// least-squares solve; in the sweep α is up to 1.3× the grid's
     Compact,
 }
