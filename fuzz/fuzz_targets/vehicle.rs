@@ -4,10 +4,7 @@
 //! the car stepped a few times. The file sits beside copies
 //! of the built-in tire files and a link to the built-in estimator folder.
 #![no_main]
-use itire::estimator::cascade::WheelEstimator;
-use itire::node::TireNode;
 use itire::scenario::{Scenario, maneuver_path};
-use itire::sensor::TireGeometry;
 use itire::vehicle::{Controls, Vehicle};
 use itire_fuzz::{Needs, check, put, repo, scratch};
 use libfuzzer_sys::fuzz_target;
@@ -31,14 +28,11 @@ fuzz_target!(
     // The vehicle file's errors name a line or a field; its tire files' too.
     if let Some(s) = check(loaded, ok_file, Needs::LineOrField) {
         for w in itire::Wheel::ALL {
-            let estimator = s.cascade_for(w).map(|c| WheelEstimator::new(c.clone(), w));
-            let geometry = TireGeometry::from_tire(s.vehicle.tire_params(w));
-            let node = TireNode::new(&s.sensor, geometry, w, s.seed, estimator);
-            if check(node.map_err(Into::into), ok_file, Needs::LineOrField).is_none() {
+            if check(s.car.tire_node(w, None), ok_file, Needs::LineOrField).is_none() {
                 return;
             }
         }
-        let mut car = Vehicle::new(s.vehicle.clone(), s.settings.step);
+        let mut car = Vehicle::new(s.car.vehicle.clone(), s.car.settings.step);
         car.reset(0.0, 0.0, 0.0, 10.0);
         for _ in 0..5 {
             // A blow-up is the simulation's error (exit 3), not a panic.
