@@ -136,11 +136,20 @@ fn best_cpu_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 /// CPU time [s] (user + system) of this process, every thread, those that
 /// ended included (Linux `/proc/self/stat`, in clock ticks of 10 ms), if known.
 fn process_cpu_s() -> Option<f64> {
+    // utime and stime are the 14th and 15th fields of the line.
+    proc_self_stat_seconds(14)
+}
+
+/// The sum of fields `field` and `field + 1` (1-based, as `proc(5)` numbers
+/// them) of `/proc/self/stat`, clock ticks of 10 ms, in seconds.
+fn proc_self_stat_seconds(field: usize) -> Option<f64> {
     let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // utime and stime are the 14th and 15th fields (see `children_cpu_s`).
+    // The fields after the command name (which may hold spaces) in
+    // parentheses, the 3rd field on.
     let rest = &stat[stat.rfind(')')? + 1..];
     let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    let ticks: f64 =
+        fields.get(field - 3)?.parse::<f64>().ok()? + fields.get(field - 2)?.parse::<f64>().ok()?;
     Some(ticks / 100.0)
 }
 
@@ -198,13 +207,8 @@ fn vehicle_10s_clock(model: &VehicleModel, wall: bool) -> Result<f64> {
 /// that have been waited for (Linux `/proc/self/stat`, in clock ticks of
 /// 10 ms), if known.
 fn children_cpu_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the command name (which may hold spaces) in parentheses:
     // cutime and cstime are the 16th and 17th fields of the line.
-    let rest = &stat[stat.rfind(')')? + 1..];
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = fields.get(13)?.parse::<f64>().ok()? + fields.get(14)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
+    proc_self_stat_seconds(16)
 }
 
 /// The benchmarks `--only` can name.
