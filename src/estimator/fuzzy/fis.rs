@@ -582,33 +582,32 @@ fn parse_rule_plain(line: &[u8], n_terms_in: &[usize], n_terms_out: &[usize]) ->
         let len = *p - start;
         ((1..=9).contains(&len) && k <= n).then_some(k)
     };
+    // One index per variable (`counts` its terms), each followed by a blank
+    // or `end`; `push(variable, term)` for every nonzero index.
+    let list = |p: &mut usize, counts: &[usize], end: u8, push: &mut dyn FnMut(usize, usize)| -> Option<()> {
+        for (v, &n) in counts.iter().enumerate() {
+            blank(p);
+            let k = index(p, n)?;
+            if *p < line.len() && !matches!(line[*p], b' ' | b'\t') && line[*p] != end {
+                return None;
+            }
+            if k > 0 {
+                push(v, k - 1);
+            }
+        }
+        Some(())
+    };
     let mut antecedent = Vec::with_capacity(n_terms_in.len());
-    for (i, &n) in n_terms_in.iter().enumerate() {
-        blank(&mut p);
-        let k = index(&mut p, n)?;
-        if p < line.len() && !matches!(line[p], b' ' | b'\t' | b',') {
-            return None;
-        }
-        if k > 0 {
-            antecedent.push(Proposition { input: i, term: k - 1, negated: false });
-        }
-    }
+    list(&mut p, n_terms_in, b',', &mut |input, term| {
+        antecedent.push(Proposition { input, term, negated: false })
+    })?;
     blank(&mut p);
     if line.get(p) != Some(&b',') {
         return None;
     }
     p += 1;
     let mut consequent = Vec::with_capacity(n_terms_out.len());
-    for (o, &n) in n_terms_out.iter().enumerate() {
-        blank(&mut p);
-        let k = index(&mut p, n)?;
-        if p < line.len() && !matches!(line[p], b' ' | b'\t' | b'(') {
-            return None;
-        }
-        if k > 0 {
-            consequent.push((o, k - 1));
-        }
-    }
+    list(&mut p, n_terms_out, b'(', &mut |output, term| consequent.push((output, term)))?;
     blank(&mut p);
     if line.get(p) != Some(&b'(') {
         return None;
