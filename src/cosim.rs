@@ -111,6 +111,18 @@ pub struct RunInfo<'a> {
     pub gauge_names: Vec<String>,
 }
 
+/// What an observer sees of one communication step: the car, the driver's
+/// controls, the four tire states (the truth), the held estimates and the
+/// now-casts.
+#[derive(Clone, Copy)]
+pub struct StepView<'a> {
+    pub car: &'a CarState,
+    pub controls: &'a Controls,
+    pub tires: &'a [TireState; 4],
+    pub held: &'a [Option<Estimate>; 4],
+    pub nowcast: &'a [Option<Estimate>; 4],
+}
+
 /// Per-step observer: CSV and Rerun writers implement it.
 pub trait StepObserver {
     fn begin(&mut self, _info: &RunInfo<'_>) {}
@@ -126,14 +138,7 @@ pub trait StepObserver {
     /// The run stopped with an error (the observer should still close its
     /// outputs in a readable state).
     fn abort(&mut self, _error: &Error) {}
-    fn step(
-        &mut self,
-        car: &CarState,
-        controls: &Controls,
-        tires: &[TireState; 4],
-        held: &[Option<Estimate>; 4],
-        nowcast: &[Option<Estimate>; 4],
-    );
+    fn step(&mut self, step: StepView<'_>);
     fn features(&mut self, _features: &Features) {}
     /// An estimate, dated at the instant its features describe, released
     /// at `released`; the truth at its instant (None before the truth window).
@@ -532,7 +537,13 @@ impl LoopTail<'_, '_> {
         if let Some(obs) = self.options.observer.as_deref_mut() {
             let held: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.held().copied());
             let now: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.nowcast_at(state.t));
-            obs.step(state, &r.controls, after, &held, &now);
+            obs.step(StepView {
+                car: state,
+                controls: &r.controls,
+                tires: after,
+                held: &held,
+                nowcast: &now,
+            });
         }
         if let (Some(tr), Some(every)) = (self.trace.as_mut(), self.options.trace_every)
             && self.step_index.is_multiple_of(every)

@@ -8,11 +8,10 @@
 //! given; the estimator never sees it.
 
 use crate::estimator::baseline::PacejkaFit;
-use crate::estimator::validity::SlipRegion;
 use crate::metrics::ErrorAccumulator;
 use crate::node::TireNode;
 use crate::tire::{MagicFormula, SlipInput};
-use crate::types::{Estimate, Features, Quantity, TireState, Wheel};
+use crate::types::{Estimate, Features, Quantity, SlipRegion, TireState, Wheel};
 use serde::{Deserialize, Serialize};
 
 /// Per wheel and quantity: the held estimate and the now-cast against the
@@ -285,32 +284,6 @@ pub fn baseline_fy(b: &PacejkaFit, wheel: Wheel, truth: &TireState) -> f64 {
     if wheel.is_left() { b.eval(truth.alpha, truth.fz) } else { -b.eval(-truth.alpha, truth.fz) }
 }
 
-pub fn lerp_state(a: &TireState, b: &TireState, t: f64) -> TireState {
-    let dt = b.t - a.t;
-    let w = if dt > 0.0 { ((t - a.t) / dt).clamp(0.0, 1.0) } else { 1.0 };
-    let l = |x: f64, y: f64| x + w * (y - x);
-    TireState {
-        t,
-        fz: l(a.fz, b.fz),
-        fx: l(a.fx, b.fx),
-        fy: l(a.fy, b.fy),
-        mz: l(a.mz, b.mz),
-        my: l(a.my, b.my),
-        alpha: l(a.alpha, b.alpha),
-        kappa: l(a.kappa, b.kappa),
-        gamma: l(a.gamma, b.gamma),
-        vx: l(a.vx, b.vx),
-        vy: l(a.vy, b.vy),
-        omega: l(a.omega, b.omega),
-        spin_angle: l(a.spin_angle, b.spin_angle),
-        steer: l(a.steer, b.steer),
-        re: l(a.re, b.re),
-        pressure: l(a.pressure, b.pressure),
-        mu_x: l(a.mu_x, b.mu_x),
-        mu_y: l(a.mu_y, b.mu_y),
-    }
-}
-
 /// The recent truth of one wheel at every step. An estimate is dated at the
 /// instant its features describe, up to a revolution and a station gap
 /// before the passage that completes it; it is scored against the truth
@@ -345,6 +318,6 @@ impl TruthHistory {
             return (self.states.front()?.t == t).then(|| self.states[0]);
         }
         let b = self.states.get(i).unwrap_or(&self.states[i - 1]);
-        Some(lerp_state(&self.states[i - 1], b, t))
+        Some(TireState::lerp(&self.states[i - 1], b, t))
     }
 }

@@ -229,7 +229,7 @@ impl TrendSensor {
             let psi = self.phase + k * TAU;
             let w = (psi - before.spin_angle) / (after.spin_angle - before.spin_angle);
             let t = before.t + w.clamp(0.0, 1.0) * (after.t - before.t);
-            let s = crate::scoring::lerp_state(before, after, t);
+            let s = TireState::lerp(before, after, t);
             // The rig tire is unmirrored: a right-side tire's own lateral force is −Fy.
             let fy = if self.mirrored { -s.fy } else { s.fy };
             let values = self.trends.features_at(s.fz, fy, s.fx, s.vx.abs() * 3.6);

@@ -94,6 +94,36 @@ pub struct TireState {
     pub mu_y: f64,
 }
 
+impl TireState {
+    /// The state at `t` between `a` and `b`: every field linear in time,
+    /// the weight clamped to [0, 1] (`b` when both share an instant).
+    pub fn lerp(a: &TireState, b: &TireState, t: f64) -> TireState {
+        let dt = b.t - a.t;
+        let w = if dt > 0.0 { ((t - a.t) / dt).clamp(0.0, 1.0) } else { 1.0 };
+        let l = |x: f64, y: f64| x + w * (y - x);
+        TireState {
+            t,
+            fz: l(a.fz, b.fz),
+            fx: l(a.fx, b.fx),
+            fy: l(a.fy, b.fy),
+            mz: l(a.mz, b.mz),
+            my: l(a.my, b.my),
+            alpha: l(a.alpha, b.alpha),
+            kappa: l(a.kappa, b.kappa),
+            gamma: l(a.gamma, b.gamma),
+            vx: l(a.vx, b.vx),
+            vy: l(a.vy, b.vy),
+            omega: l(a.omega, b.omega),
+            spin_angle: l(a.spin_angle, b.spin_angle),
+            steer: l(a.steer, b.steer),
+            re: l(a.re, b.re),
+            pressure: l(a.pressure, b.pressure),
+            mu_x: l(a.mu_x, b.mu_x),
+            mu_y: l(a.mu_y, b.mu_y),
+        }
+    }
+}
+
 /// The seed's eight strain features.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Feature {
@@ -257,12 +287,62 @@ pub struct Estimate {
     /// fed only by dead gauges repeats old readings, and instant scoring
     /// skips it.
     pub fresh: [bool; 4],
-    /// Estimated friction utilization of the tire (NaN without a grip
-    /// model, [`crate::estimator::grip`]).
+    /// Estimated friction utilization of the tire (NaN without the
+    /// estimator's grip model).
     pub grip: f64,
     /// Whether the tire was inside what the estimator was learned on, and
-    /// where on its force–slip curve ([`crate::estimator::validity`]).
-    pub validity: crate::estimator::validity::Validity,
+    /// where on its force–slip curve.
+    pub validity: Validity,
+}
+
+/// Where the tire runs on its force–slip curve, as the estimator sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SlipRegion {
+    /// No grip model: the region is not known.
+    #[default]
+    Unknown = 0,
+    Below = 1,
+    Near = 2,
+    /// At or past the force peak.
+    Peak = 3,
+}
+
+impl SlipRegion {
+    pub const ALL: [SlipRegion; 4] =
+        [SlipRegion::Unknown, SlipRegion::Below, SlipRegion::Near, SlipRegion::Peak];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SlipRegion::Unknown => "unknown",
+            SlipRegion::Below => "below",
+            SlipRegion::Near => "near",
+            SlipRegion::Peak => "peak",
+        }
+    }
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+    pub fn from_code(c: u8) -> Option<SlipRegion> {
+        SlipRegion::ALL.get(usize::from(c)).copied()
+    }
+    pub fn from_name(s: &str) -> Option<SlipRegion> {
+        SlipRegion::ALL.into_iter().find(|r| r.name() == s)
+    }
+}
+
+/// The validity of one estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+pub struct Validity {
+    pub inside: bool,
+    pub region: SlipRegion,
+}
+
+impl Validity {
+    /// Inside what the estimator learned, and below the force peak.
+    pub fn valid(self) -> bool {
+        self.inside && self.region == SlipRegion::Below
+    }
 }
 
 /// The four estimated / true quantities, in the order of the seed's Table 1.

@@ -2,9 +2,9 @@
 //! and grip"): estimates past the force peak say so, the grip gate holds on
 //! the SWD at 80 km/h, and `estimates.csv` carries both.
 
-use itire::estimator::validity::SlipRegion;
 use itire::gate::Gate;
 use itire::sweep::{self, SweepReport, SweepSpec};
+use itire::types::SlipRegion;
 use std::path::PathBuf;
 
 fn root() -> PathBuf {

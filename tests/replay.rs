@@ -194,7 +194,10 @@ fn sae_j670_carsim_values_turn_into_iso_w() {
     // With the vehicle, the spin angle is ω integrated and the rest derived.
     let vehicle =
         itire::vehicle_file::VehicleFile::load(&itire::scenario::default_vehicle_path()).unwrap().vehicle;
-    let derive = Derivation::of(&vehicle);
+    let derive = Derivation::new(
+        itire::Wheel::ALL.map(|w| vehicle.mounted_tire(w)),
+        itire::Wheel::ALL.map(|w| vehicle.pressure(w)),
+    );
     let states: Vec<_> = series.states(Some(&derive)).collect();
     for (k, s) in states[2].iter().enumerate() {
         close(s.spin_angle, 0.002 * 600.0 * std::f64::consts::TAU / 60.0, "spin angle = ∫ω dt");

@@ -241,15 +241,8 @@ fn the_sensor_thread_gives_the_serial_runs_files() {
 struct CallLog(Vec<String>);
 
 impl cosim::StepObserver for CallLog {
-    fn step(
-        &mut self,
-        car: &itire::vehicle::CarState,
-        _controls: &itire::vehicle::Controls,
-        tires: &[itire::types::TireState; 4],
-        held: &[Option<itire::types::Estimate>; 4],
-        _nowcast: &[Option<itire::types::Estimate>; 4],
-    ) {
-        self.0.push(format!("step {:?} {:?} {:?}", car.t, tires[0].fy, held.map(|e| e.map(|e| e.fy))));
+    fn step(&mut self, s: cosim::StepView<'_>) {
+        self.0.push(format!("step {:?} {:?} {:?}", s.car.t, s.tires[0].fy, s.held.map(|e| e.map(|e| e.fy))));
     }
     fn features(&mut self, f: &itire::types::Features) {
         self.0.push(format!("features {:?} {:?} {:?}", f.wheel, f.t, f.values));

@@ -29,7 +29,7 @@ pub use span::span_check;
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};
 use crate::estimator::cascade::{Architecture, Cascade, MANIFEST, RESIDUAL_KNOTS};
-use crate::estimator::grip::{GRIP_FILE, GripModel};
+use crate::estimator::grip::{GRIP_FILE, GripModel, RigPoint};
 use crate::metrics::ErrorAccumulator;
 use crate::rig::{self, Doe, RigSettings};
 use crate::scenario::{AXLE_DIRS, default_vehicle_path};
@@ -203,7 +203,11 @@ pub fn run_calibrate(a: &CalibrateArgs) -> Result<()> {
             }
         };
         let trends = FeatureTrends::fit(&rows)?;
-        let grip = GripModel::fit(&rows)?;
+        let points: Vec<RigPoint> = rows
+            .iter()
+            .map(|r| RigPoint { friction: r.condition.friction, fz: r.condition.fz, fx: r.fx, fy: r.fy })
+            .collect();
+        let grip = GripModel::fit(&points, rig::REFERENCE_SURFACE)?;
         let axle_dir = out.join(dir);
         if a.grip_only {
             grip.save(&axle_dir)?;

@@ -21,7 +21,6 @@
 //! road of friction µ the true utilization is û · µ_ref/µ.
 
 use crate::error::{InputError, Result, write_atomic};
-use crate::rig::{REFERENCE_SURFACE, RigRow};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -62,26 +61,36 @@ const FORMULA: &str = "u = sqrt(fx^2 + fy^2) / (mu_ref(fz) * fz), mu_ref linear 
                        (values `peak`), flat beyond; region: below (u < near_peak), near (u < past_peak), \
                        at or past the force peak (u >= past_peak)";
 
+/// One steady-state rig point as the grip model reads it: the road friction
+/// it ran on, its load and its forces \[N].
+#[derive(Debug, Clone, Copy)]
+pub struct RigPoint {
+    pub friction: f64,
+    pub fz: f64,
+    pub fx: f64,
+    pub fy: f64,
+}
+
 impl GripModel {
-    /// The peak coefficient per load level of the rig rows on the reference
-    /// surface ([`REFERENCE_SURFACE`]; the highest friction the rows have
-    /// when none ran on it).
-    pub fn fit(rows: &[RigRow]) -> Result<GripModel> {
-        let friction = |r: &RigRow| r.condition.friction;
-        let reference = if rows.iter().any(|r| friction(r) == REFERENCE_SURFACE) {
-            REFERENCE_SURFACE
+    /// The peak coefficient per load level of the rig points on the rig's
+    /// reference surface `reference_surface` (the highest friction the
+    /// points have when none ran on it).
+    pub fn fit(points: &[RigPoint], reference_surface: f64) -> Result<GripModel> {
+        let friction = |p: &RigPoint| p.friction;
+        let reference = if points.iter().any(|p| friction(p) == reference_surface) {
+            reference_surface
         } else {
-            rows.iter().map(friction).filter(|f| f.is_finite()).fold(f64::NAN, f64::max)
+            points.iter().map(friction).filter(|f| f.is_finite()).fold(f64::NAN, f64::max)
         };
         let mut levels: Vec<(f64, f64)> = Vec::new();
-        for r in rows.iter().filter(|r| friction(r) == reference && r.condition.fz > MIN_LOAD) {
-            let c = r.fx.hypot(r.fy) / r.condition.fz;
+        for p in points.iter().filter(|p| friction(p) == reference && p.fz > MIN_LOAD) {
+            let c = p.fx.hypot(p.fy) / p.fz;
             if !c.is_finite() {
                 continue;
             }
-            match levels.iter_mut().find(|(fz, _)| *fz == r.condition.fz) {
+            match levels.iter_mut().find(|(fz, _)| *fz == p.fz) {
                 Some((_, peak)) => *peak = peak.max(c),
-                None => levels.push((r.condition.fz, c)),
+                None => levels.push((p.fz, c)),
             }
         }
         levels.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -14,72 +14,21 @@
 
 use super::cascade::Cascade;
 use super::grip::GripModel;
-use crate::types::{Quality, Quantity};
-use serde::{Deserialize, Serialize};
+use crate::types::{Quality, Quantity, SlipRegion, Validity};
 
-/// Where the tire runs on its force–slip curve, as the estimator sees it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SlipRegion {
-    /// No grip model: the region is not known.
-    #[default]
-    Unknown = 0,
-    Below = 1,
-    Near = 2,
-    /// At or past the force peak.
-    Peak = 3,
-}
-
-impl SlipRegion {
-    pub const ALL: [SlipRegion; 4] =
-        [SlipRegion::Unknown, SlipRegion::Below, SlipRegion::Near, SlipRegion::Peak];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            SlipRegion::Unknown => "unknown",
-            SlipRegion::Below => "below",
-            SlipRegion::Near => "near",
-            SlipRegion::Peak => "peak",
-        }
-    }
-    pub fn code(self) -> u8 {
-        self as u8
-    }
-    pub fn from_code(c: u8) -> Option<SlipRegion> {
-        SlipRegion::ALL.get(usize::from(c)).copied()
-    }
-    pub fn from_name(s: &str) -> Option<SlipRegion> {
-        SlipRegion::ALL.into_iter().find(|r| r.name() == s)
-    }
-}
-
-/// The validity of one estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
-pub struct Validity {
-    pub inside: bool,
-    pub region: SlipRegion,
-}
-
-impl Validity {
-    /// The validity of an estimate of quality `quality` and estimated
-    /// utilization `utilization` under `grip` (None: no grip model).
-    pub fn assess(quality: Quality, utilization: f64, grip: Option<&GripModel>) -> Validity {
-        let outside = Quality::EXTRAPOLATED | Quality::STALE | Quality::NO_RULE;
-        let inside = quality.0 & outside.0 == 0 && quality.is_fault_free();
-        let region = match grip {
-            None => SlipRegion::Unknown,
-            Some(_) if !utilization.is_finite() => SlipRegion::Unknown,
-            Some(g) if utilization < g.near_peak => SlipRegion::Below,
-            Some(g) if utilization < g.past_peak => SlipRegion::Near,
-            Some(_) => SlipRegion::Peak,
-        };
-        Validity { inside, region }
-    }
-
-    /// Inside what the estimator learned, and below the force peak.
-    pub fn valid(self) -> bool {
-        self.inside && self.region == SlipRegion::Below
-    }
+/// The validity of an estimate of quality `quality` and estimated
+/// utilization `utilization` under `grip` (None: no grip model).
+pub fn classify(quality: Quality, utilization: f64, grip: Option<&GripModel>) -> Validity {
+    let outside = Quality::EXTRAPOLATED | Quality::STALE | Quality::NO_RULE;
+    let inside = quality.0 & outside.0 == 0 && quality.is_fault_free();
+    let region = match grip {
+        None => SlipRegion::Unknown,
+        Some(_) if !utilization.is_finite() => SlipRegion::Unknown,
+        Some(g) if utilization < g.near_peak => SlipRegion::Below,
+        Some(g) if utilization < g.past_peak => SlipRegion::Near,
+        Some(_) => SlipRegion::Peak,
+    };
+    Validity { inside, region }
 }
 
 /// The grip estimate and validity of a cascade's output `e` (α, Fz, Fx, Fy
@@ -89,7 +38,7 @@ pub fn assess(cascade: &Cascade, e: &[f64; 4], quality: Quality) -> (f64, Validi
     let u = grip.map_or(f64::NAN, |g| {
         g.utilization(e[Quantity::Fz as usize], e[Quantity::Fx as usize], e[Quantity::Fy as usize])
     });
-    (u, Validity::assess(quality, u, grip))
+    (u, classify(quality, u, grip))
 }
 
 #[cfg(test)]
@@ -107,7 +56,7 @@ mod tests {
             near_peak: 0.8,
             past_peak: 0.95,
         };
-        let at = |u: f64, q: Quality| Validity::assess(q, u, Some(&g));
+        let at = |u: f64, q: Quality| classify(q, u, Some(&g));
         assert_eq!(at(0.3, Quality::OK), Validity { inside: true, region: SlipRegion::Below });
         assert!(at(0.3, Quality::OK).valid());
         assert_eq!(at(0.9, Quality::OK).region, SlipRegion::Near);
@@ -116,7 +65,7 @@ mod tests {
         assert!(!at(0.3, Quality::EXTRAPOLATED).valid(), "outside the calibration ranges");
         assert!(!at(0.3, Quality::FAULT).valid());
         assert!(at(0.3, Quality::FEW_SAMPLES).valid(), "a caveat, not a fault");
-        assert_eq!(Validity::assess(Quality::OK, 0.3, None).region, SlipRegion::Unknown);
+        assert_eq!(classify(Quality::OK, 0.3, None).region, SlipRegion::Unknown);
         for r in SlipRegion::ALL {
             assert_eq!(SlipRegion::from_code(r.code()), Some(r));
             assert_eq!(SlipRegion::from_name(r.name()), Some(r));

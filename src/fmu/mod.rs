@@ -13,23 +13,16 @@ pub mod model;
 pub mod package;
 pub mod vars;
 
-use crate::cosim::{self, RunOptions, StepObserver};
+use crate::cosim::{self, RunOptions, StepObserver, StepView};
 use crate::error::{Error, Result};
-use crate::types::{Estimate, TireState};
+use crate::types::TireState;
 
 /// Keeps every step's four tire states.
 struct TireRecorder(Vec<[TireState; 4]>);
 
 impl StepObserver for TireRecorder {
-    fn step(
-        &mut self,
-        _car: &crate::vehicle::CarState,
-        _controls: &crate::vehicle::Controls,
-        tires: &[TireState; 4],
-        _held: &[Option<Estimate>; 4],
-        _nowcast: &[Option<Estimate>; 4],
-    ) {
-        self.0.push(*tires);
+    fn step(&mut self, step: StepView<'_>) {
+        self.0.push(*step.tires);
     }
 }
 

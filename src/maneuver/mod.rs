@@ -10,6 +10,7 @@
 pub mod course;
 pub mod driver;
 pub mod filter;
+pub mod gate;
 pub mod smooth;
 pub mod spec;
 pub mod swd;
@@ -17,8 +18,9 @@ pub mod verdict;
 
 use std::path::Path;
 
-pub use course::{Cone, ConeCheck, ConeHit, Course, Gate, RefPath};
+pub use course::{Cone, ConeCheck, ConeHit, Course, RefPath};
 pub use driver::{DriverParams, PathDriver, SpeedController, SpeedParams};
+pub use gate::Gate;
 pub use spec::{Kind, ManeuverSpec};
 pub use swd::{SisRun, SwdProgram, SwdRecord, SwdSetup, SwdVerdict, evaluate_swd};
 pub use verdict::{CourseVerdict, GateVerdict, Verdict};

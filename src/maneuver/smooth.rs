@@ -10,7 +10,7 @@
 
 use serde::Serialize;
 
-use super::course::Gate;
+use super::gate::Gate;
 
 /// Natural cubic spline on a uniform grid.
 #[derive(Debug, Clone, Serialize)]

@@ -14,7 +14,7 @@
 //! replay has no car, and leaves the car's cells empty too. A non-finite
 //! value is an empty cell.
 
-use crate::cosim::{RunSummary, StepObserver};
+use crate::cosim::{RunSummary, StepObserver, StepView};
 use crate::error::{InputError, Result};
 use crate::types::{Estimate, Feature, Features, Quantity, TireState, Wheel};
 use crate::vehicle::{CarState, Controls};
@@ -274,15 +274,8 @@ impl StepObserver for CsvRecorder {
         self.row(car.t, Some(car), None, tires, &[None; 4], &[None; 4]);
     }
 
-    fn step(
-        &mut self,
-        car: &CarState,
-        controls: &Controls,
-        tires: &[TireState; 4],
-        held: &[Option<Estimate>; 4],
-        nowcast: &[Option<Estimate>; 4],
-    ) {
-        self.row(car.t, Some(car), Some(controls), tires, held, nowcast);
+    fn step(&mut self, s: StepView<'_>) {
+        self.row(s.car.t, Some(s.car), Some(s.controls), s.tires, s.held, s.nowcast);
     }
 
     fn features(&mut self, f: &Features) {

@@ -110,15 +110,8 @@ impl cosim::StepObserver for Fanout<'_> {
             last.signals(wheel, samples);
         }
     }
-    fn step(
-        &mut self,
-        car: &crate::vehicle::CarState,
-        controls: &crate::vehicle::Controls,
-        tires: &[crate::types::TireState; 4],
-        held: &[Option<crate::types::Estimate>; 4],
-        nowcast: &[Option<crate::types::Estimate>; 4],
-    ) {
-        self.0.iter_mut().for_each(|o| o.step(car, controls, tires, held, nowcast));
+    fn step(&mut self, step: cosim::StepView<'_>) {
+        self.0.iter_mut().for_each(|o| o.step(step));
     }
     fn features(&mut self, f: &crate::types::Features) {
         self.0.iter_mut().for_each(|o| o.features(f));

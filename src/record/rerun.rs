@@ -20,10 +20,9 @@
 //! rate, the 3D view at `rate_hz`. The recording is closed (footer written)
 //! in `finish`, in `abort` and, as a last resort, in `Drop`.
 
-use crate::cosim::{RunInfo, RunSummary, StepObserver, WheelGeometry};
+use crate::cosim::{RunInfo, RunSummary, StepObserver, StepView, WheelGeometry};
 use crate::error::{Error, InputError, Result};
-use crate::types::{Estimate, Feature, Features, TireState, Wheel};
-use crate::vehicle::{CarState, Controls};
+use crate::types::{Feature, Features, Wheel};
 use rerun::{RecordingStream, TimeColumn};
 use std::time::Duration;
 
@@ -629,14 +628,8 @@ impl StepObserver for RerunRecorder {
         }
     }
 
-    fn step(
-        &mut self,
-        car: &CarState,
-        _controls: &Controls,
-        tires: &[TireState; 4],
-        estimates: &[Option<Estimate>; 4],
-        nowcast: &[Option<Estimate>; 4],
-    ) {
+    fn step(&mut self, step: StepView<'_>) {
+        let StepView { car, tires, held: estimates, nowcast, .. } = step;
         let t = car.t;
         self.last_t = t;
         for k in 0..4 {

@@ -27,14 +27,7 @@ impl RerunRecorder {
 }
 
 impl StepObserver for RerunRecorder {
-    fn step(
-        &mut self,
-        _car: &crate::vehicle::CarState,
-        _controls: &crate::vehicle::Controls,
-        _tires: &[crate::types::TireState; 4],
-        _held: &[Option<crate::types::Estimate>; 4],
-        _nowcast: &[Option<crate::types::Estimate>; 4],
-    ) {
+    fn step(&mut self, _step: crate::cosim::StepView<'_>) {
         match *self {}
     }
 }

@@ -107,9 +107,16 @@ pub struct ReplayOptions<'a> {
     pub time_phases: bool,
 }
 
+/// What the replay derives from `setup`'s car: its tires as mounted and
+/// their pressures.
+fn derivation(setup: &CarSetup) -> Derivation {
+    let car = &setup.vehicle;
+    Derivation::new(Wheel::ALL.map(|w| car.mounted_tire(w)), Wheel::ALL.map(|w| car.pressure(w)))
+}
+
 /// Replays `series` through the four intelligent tires of `setup`.
 pub fn replay(setup: &CarSetup, series: &Series, options: ReplayOptions<'_>) -> Result<ReplayResult> {
-    let derive = Derivation::of(&setup.vehicle);
+    let derive = derivation(setup);
     let mut states = series.states(Some(&derive));
     let first = states.next().ok_or_else(|| Error::Other("empty series".into()))?;
     let settings = &setup.settings;
@@ -223,7 +230,7 @@ pub fn run_replay(a: &ReplayArgs) -> Result<()> {
     for w in series.sign_warnings() {
         eprintln!("warning: {w}");
     }
-    let speed_kmh = speed_label(a.speed_kmh, &series, Some(&Derivation::of(&setup.vehicle)))?;
+    let speed_kmh = speed_label(a.speed_kmh, &series, Some(&derivation(&setup)))?;
     let mut recorder = match &a.out {
         Some(dir) => Some(CsvRecorder::create(dir)?),
         None => None,

@@ -21,12 +21,12 @@ use super::series::{CsvReader, Need, Row, Series, column_index, parse_number};
 use crate::cosim::WheelScores;
 use crate::error::{Error, InputError, Result, num};
 use crate::estimator::nowcast::Nowcast;
-use crate::estimator::validity::{SlipRegion, Validity};
 use crate::record::csv::fresh_of_mask;
 use crate::scenario::CosimSettings;
 use crate::scoring::WheelScorer;
 use crate::tables::Table1Set;
 use crate::types::{Estimate, Quality, Quantity, Wheel};
+use crate::types::{SlipRegion, Validity};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 

@@ -16,9 +16,8 @@
 use super::columns::{ColumnMap, Convention, Field};
 use crate::error::{InputError, Result, num};
 use crate::record::csv::tire_state;
-use crate::tire::{MagicFormula, SlipInput};
+use crate::tire::{MountedTire, SlipInput};
 use crate::types::{TireState, Wheel};
-use crate::vehicle::VehicleModel;
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 
@@ -207,20 +206,15 @@ pub fn column_index(r: &CsvReader, header: &[String], name: &str, what: &str) ->
 /// the spin angle or from Vx, Re and κ (ω = Vx(1 + κ)/Re, ISO-W's κ), the
 /// spin angle from ω integrated (trapezoid from 0), Vx from ω.
 pub struct Derivation {
-    tires: [MagicFormula; 4],
-    mirrored: [bool; 4],
+    tires: [MountedTire; 4],
     pressure: [f64; 4],
-    r0: [f64; 4],
 }
 
 impl Derivation {
-    pub fn of(vehicle: &VehicleModel) -> Derivation {
-        Derivation {
-            tires: Wheel::ALL.map(|w| vehicle.magic_formula(w)),
-            mirrored: Wheel::ALL.map(|w| vehicle.mirrored(w)),
-            pressure: Wheel::ALL.map(|w| vehicle.pressure(w)),
-            r0: Wheel::ALL.map(|w| vehicle.tire_params(w).unloaded_radius),
-        }
+    /// From each wheel's tire as mounted (L1, R1, L2, R2) and its inflation
+    /// pressure \[Pa].
+    pub fn new(tires: [MountedTire; 4], pressure: [f64; 4]) -> Derivation {
+        Derivation { tires, pressure }
     }
 }
 
@@ -574,8 +568,12 @@ impl Iterator for States<'_> {
                 let vx = v[Field::Vx.index()];
                 if !v[Field::Re.index()].is_finite() {
                     let omega = v[Field::Omega.index()];
-                    let omega = if omega.is_finite() { omega } else { vx * (1.0 + kappa) / d.r0[k] };
-                    v[Field::Re.index()] = d.tires[k].effective_rolling_radius(fz, omega, p);
+                    let omega = if omega.is_finite() {
+                        omega
+                    } else {
+                        vx * (1.0 + kappa) / d.tires[k].mf.params.unloaded_radius
+                    };
+                    v[Field::Re.index()] = d.tires[k].mf.effective_rolling_radius(fz, omega, p);
                 }
                 let re = v[Field::Re.index()];
                 if !v[Field::Omega.index()].is_finite() {
@@ -604,7 +602,7 @@ impl Iterator for States<'_> {
                         pressure: p,
                         omega: v[Field::Omega.index()],
                     };
-                    let mf = d.tires[k].eval(&input, d.mirrored[k]);
+                    let mf = d.tires[k].mf.eval(&input, d.tires[k].mirrored);
                     for (f, mu) in [(Field::MuX, mf.mu_x), (Field::MuY, mf.mu_y)] {
                         if !v[f.index()].is_finite() {
                             v[f.index()] = mu;

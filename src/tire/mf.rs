@@ -5,7 +5,7 @@
 //! Axes ISO-W (x forward, y left, z up), SI units. Turn slip is off (ζi = 1),
 //! LMUV defaults to 0 and Aμ = 1, as in MFeval.
 
-use super::tir::{MfVersion, RelaxModel, TireParams};
+use super::tir::{MfVersion, RelaxModel, Side, TireParams};
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, PI};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -194,6 +194,23 @@ struct State {
 pub struct MagicFormula {
     pub params: TireParams,
     pub options: MfOptions,
+}
+
+/// A tire as mounted on one side of a car on a road: its Magic Formula with
+/// the road's friction scale applied (LMUX, LMUY) and whether it runs
+/// mirrored relative to its file.
+#[derive(Debug, Clone)]
+pub struct MountedTire {
+    pub mf: MagicFormula,
+    pub mirrored: bool,
+}
+
+impl MountedTire {
+    pub fn new(params: &TireParams, side: Side, friction_scale: f64, options: MfOptions) -> MountedTire {
+        let mut p = params.clone();
+        p.scale_friction(friction_scale);
+        MountedTire { mf: MagicFormula::new(p, options), mirrored: params.needs_mirror(side) }
+    }
 }
 
 impl MagicFormula {

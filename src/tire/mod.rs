@@ -16,6 +16,6 @@ pub mod mf;
 pub mod tir;
 pub mod transient;
 
-pub use mf::{ClampCounts, Clamped, MagicFormula, MfOptions, MfOutput, SlipInput, bench_eval};
+pub use mf::{ClampCounts, Clamped, MagicFormula, MfOptions, MfOutput, MountedTire, SlipInput, bench_eval};
 pub use tir::{MfCoeffs, MfVersion, RawEntry, RawValue, RelaxModel, Side, TireParams};
 pub use transient::SlipLag;

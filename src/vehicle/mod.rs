@@ -12,7 +12,7 @@
 pub mod config;
 
 use crate::error::{Error, InputError, Result};
-use crate::tire::{ClampCounts, MagicFormula, MfOptions, Side, SlipInput, SlipLag, TireParams};
+use crate::tire::{ClampCounts, MagicFormula, MfOptions, MountedTire, Side, SlipInput, SlipLag, TireParams};
 use crate::types::{TireState, Wheel};
 pub use config::VehicleConfig;
 use rapier3d_f64::prelude::*;
@@ -82,9 +82,15 @@ impl VehicleModel {
     /// The Magic Formula of a wheel's tire as the car runs it (the road's
     /// friction scale and the vehicle file's MF options applied).
     pub fn magic_formula(&self, wheel: Wheel) -> MagicFormula {
+        self.mounted_tire(wheel).mf
+    }
+
+    /// A wheel's tire as mounted: its Magic Formula as the car runs it and
+    /// whether it runs mirrored.
+    pub fn mounted_tire(&self, wheel: Wheel) -> MountedTire {
         let tires = &self.config.tires;
         let options = MfOptions { alpha_star: tires.alpha_star, limit_checks: tires.limit_checks };
-        MagicFormula::new(scaled_friction(self.tire_params(wheel), self.config.road.friction_scale), options)
+        MountedTire::new(self.tire_params(wheel), side(wheel), self.config.road.friction_scale, options)
     }
 
     /// Puts the car on a road of friction scale `friction_scale` (in place of
@@ -108,7 +114,7 @@ impl VehicleModel {
 
     /// Whether a wheel's tire is mounted mirrored relative to its file.
     pub fn mirrored(&self, wheel: Wheel) -> bool {
-        self.tire_params(wheel).needs_mirror(if wheel.is_left() { Side::Left } else { Side::Right })
+        self.tire_params(wheel).needs_mirror(side(wheel))
     }
 
     /// Inflation pressure of a wheel \[Pa].
@@ -721,9 +727,7 @@ pub fn bench_chassis_steps(model: &VehicleModel, steps: usize) -> f64 {
     start.elapsed().as_secs_f64()
 }
 
-/// The tire with the road's friction applied (LMUX, LMUY scaled).
-fn scaled_friction(params: &TireParams, friction: f64) -> TireParams {
-    let mut p = params.clone();
-    p.scale_friction(friction);
-    p
+/// The side of the car a wheel is on.
+fn side(wheel: Wheel) -> Side {
+    if wheel.is_left() { Side::Left } else { Side::Right }
 }

@@ -7,9 +7,9 @@
 //! (`abi_checks.py`). Skips loudly when the venv is absent locally; fails in CI.
 
 use itire::cosim::{self, RunOptions};
-use itire::estimator::validity::SlipRegion;
 use itire::scenario::{Scenario, default_vehicle_path, maneuver_path};
 use itire::scoring::WheelScorer;
+use itire::types::SlipRegion;
 use itire::types::{Estimate, Quality, Quantity, TireState, Wheel};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

@@ -210,17 +210,10 @@ impl cosim::StepObserver for Forward<'_> {
     fn begin(&mut self, info: &cosim::RunInfo<'_>) {
         self.0.begin(info);
     }
-    fn step(
-        &mut self,
-        car: &itire::vehicle::CarState,
-        c: &itire::vehicle::Controls,
-        t: &[itire::types::TireState; 4],
-        e: &[Option<itire::types::Estimate>; 4],
-        n: &[Option<itire::types::Estimate>; 4],
-    ) {
+    fn step(&mut self, step: cosim::StepView<'_>) {
         if self.1 > 0 {
             self.1 -= 1;
-            self.0.step(car, c, t, e, n);
+            self.0.step(step);
         }
     }
 }
