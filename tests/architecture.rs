@@ -95,8 +95,10 @@ fn ident_at(s: &str) -> &str {
 
 /// The crate-level names one file's code uses: after `crate::` (and each
 /// item of a `crate::{…}` group), and after as many `super::` as lead from
-/// the file's module to the root (`supers`).
-fn crate_names(text: &str, supers: usize) -> BTreeSet<String> {
+/// the file's module to the root (`supers`) when the name is one of the
+/// crate's modules (`modules`; inside an inline `mod tests` the same chain
+/// ends one level lower, at a sibling).
+fn crate_names(text: &str, supers: usize, modules: &BTreeSet<String>) -> BTreeSet<String> {
     let code: String = text.lines().map(code_of).collect::<Vec<_>>().join("\n");
     let mut names = BTreeSet::new();
     let root_super = "super::".repeat(supers);
@@ -133,7 +135,8 @@ fn crate_names(text: &str, supers: usize) -> BTreeSet<String> {
                 }
             } else {
                 let id = ident_at(rest);
-                if !id.is_empty() && id != "super" {
+                let known = prefix == "crate::" || modules.contains(id);
+                if !id.is_empty() && id != "super" && known {
                     names.insert(id.to_string());
                 }
             }
@@ -147,9 +150,22 @@ fn module_of(name: &str) -> String {
     ROOT_NAMES.iter().find(|(n, _)| *n == name).map_or(name, |(_, m)| m).to_string()
 }
 
+/// The crate's top-level modules (`pub mod NAME;` in `src/lib.rs`).
+fn crate_modules() -> BTreeSet<String> {
+    let lib = std::fs::read_to_string(src().join("lib.rs")).unwrap();
+    let modules: BTreeSet<String> = lib
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("pub mod ").and_then(|m| m.strip_suffix(';')))
+        .map(str::to_string)
+        .collect();
+    assert!(modules.contains("types") && modules.contains("vehicle"), "src/lib.rs lists no modules");
+    modules
+}
+
 /// Every (file, module) pair of a room's code.
 fn uses_of(room: &str) -> Vec<(String, String)> {
     let root = src();
+    let modules = crate_modules();
     let path = root.join(room);
     let mut files = Vec::new();
     rust_files(&path, &mut files);
@@ -161,7 +177,7 @@ fn uses_of(room: &str) -> Vec<(String, String)> {
         let depth = rel.components().count() - 1;
         let supers = if f.file_name().is_some_and(|n| n == "mod.rs") { depth } else { depth + 1 };
         let text = std::fs::read_to_string(&f).unwrap();
-        for name in crate_names(&text, supers) {
+        for name in crate_names(&text, supers, &modules) {
             let module = module_of(&name);
             if module != own {
                 out.push((format!("src/{}", rel.display()), module));
@@ -205,7 +221,8 @@ fn the_scanner_sees_every_form_of_a_crate_path() {
                 use super::super::cosim; // crate::comment\n\
                 use super::sibling;\n\
                 /// [`crate::doc`]\n";
-    let names = crate_names(text, 2);
+    let modules = crate_modules();
+    let names = crate_names(text, 2, &modules);
     let want = ["cosim", "error", "node", "outln", "scoring", "vehicle"];
     assert_eq!(names.into_iter().collect::<Vec<_>>(), want, "one file two modules below the root");
     assert_eq!(module_of("outln"), "error");
