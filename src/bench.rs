@@ -29,15 +29,15 @@ pub struct BenchArgs {
     /// `fuzzylite` command is installed) and `estimator_load_s`.
     #[arg(long)]
     pub json: bool,
-    /// The benchmark guard: after the figures, compare each ratio with its target (docs/speed.md,
-    /// issue 24: `loop_over_vehicle` ≤ 1.5, `startup_share` ≤ 0.05, `process_over_loop` ≤ 1.2,
+    /// The benchmark guard: after the figures, compare each ratio with its target (docs/speed.md:
+    /// `loop_over_vehicle` ≤ 1.5, `startup_share` ≤ 0.05, `process_over_loop` ≤ 1.2,
     /// `fuzzy_over_fuzzylite` ≥ 100) and exit with code 1 when one is missed. A target whose figure
     /// this run did not measure (`--only`, no `fuzzylite` installed) is reported as not measured.
     #[arg(long)]
     pub check: bool,
 }
 
-/// A speed target of issue 24, as a ratio measured in one bench run.
+/// A speed target, as a ratio measured in one bench run.
 pub struct Target {
     pub key: &'static str,
     /// True: the figure must be at most `limit`; false: at least.
@@ -506,7 +506,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.check {
         let (lines, all_met) = check_targets(&rep.figures);
         // The verdict goes where the text goes (standard error with --json).
-        rep.line(format!("\ntargets (issue 24):\n  {}", lines.join("\n  ")))?;
+        rep.line(format!("\nspeed targets:\n  {}", lines.join("\n  ")))?;
         if !all_met {
             let missed: Vec<&str> =
                 lines.iter().filter(|l| l.ends_with("MISSED")).map(String::as_str).collect();

@@ -1,4 +1,4 @@
-//! Hostile input through the real binary (issue 26's findings): a failed
+//! Hostile input through the real binary: a failed
 //! standard output, huge or endless files, absurd counts and resolutions,
 //! files that are not text. Each exits with its class's code
 //! (docs/exit-codes.md) and a message naming what is wrong; none panics.
