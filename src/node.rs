@@ -45,6 +45,7 @@ impl Protocol {
 }
 
 /// A node's feature source: the sensor chain or the rig's trends.
+#[derive(Clone)]
 enum FeatureSource {
     Chain(Box<IntelligentTire>),
     Trends(TrendSensor),
@@ -53,6 +54,7 @@ enum FeatureSource {
 /// A node's sensing half (its feature source), taken out of the node
 /// ([`TireNode::take_sensor`]) so that a master can run it on another thread
 /// and hand its features to [`TireNode::consume`].
+#[derive(Clone)]
 pub struct Sensor(FeatureSource);
 
 impl Sensor {
@@ -85,6 +87,8 @@ pub struct NodeTimes {
     pub estimator: f64,
 }
 
+/// Clone: a copy continues exactly as the original would (the FMU's saved states).
+#[derive(Clone)]
 pub struct TireNode {
     wheel: Wheel,
     /// None while taken out ([`Self::take_sensor`]).

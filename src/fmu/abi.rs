@@ -5,9 +5,17 @@
 //! later call but fmi2FreeInstance returns fmi2Error), it never unwinds into
 //! the host. Null pointers are refused with fmi2Error.
 //!
-//! Not supported, each with fmi2Error and a logger message: FMU state
-//! get/set/serialization, directional derivatives, input/output derivatives,
-//! asynchronous steps (fmi2CancelStep, fmi2Pending).
+//! Statuses: fmi2OK for every successful call, with a logger message (at
+//! fmi2OK) when a recoverable state of the car starts (a wheel airborne,
+//! rolling backwards); fmi2Error for what the host must act on (non-finite
+//! inputs, a communication point off the grid, a call out of order).
+//!
+//! FMU states (fmi2GetFMUstate and the rest) are copies of the instance,
+//! kept by the instance: a handle it did not hand out is refused.
+//!
+//! Not supported, each with fmi2Error and a logger message: directional
+//! derivatives, input/output derivatives, asynchronous steps
+//! (fmi2CancelStep, fmi2Pending).
 
 #![allow(non_snake_case, non_camel_case_types, non_upper_case_globals, clippy::missing_safety_doc)]
 
@@ -59,6 +67,8 @@ struct Instance {
     strings: Vec<CString>,
     /// A panic happened inside a call: the model may be inconsistent.
     poisoned: bool,
+    /// The FMU states handed out, by handle (the address of the boxed copy).
+    states: std::collections::HashMap<usize, Box<Model>>,
 }
 
 /// Sends `message` to the host's logger (as `%s`, so a `%` in it is text).
@@ -84,15 +94,15 @@ impl Instance {
         unsafe { log_to(self.logger, self.environment, &self.name, status, message) };
     }
 
-    /// Logs an outcome and turns it into a status.
+    /// Logs an outcome and turns it into a status: its messages are states
+    /// of the car (logged, fmi2OK), its error fmi2Error.
     fn report(&self, what: &str, outcome: Outcome) -> fmi2Status {
         match outcome {
-            Ok(warnings) if warnings.is_empty() => fmi2OK,
-            Ok(warnings) => {
-                for w in &warnings {
-                    self.log(fmi2Warning, &format!("{what}: {w}"));
+            Ok(messages) => {
+                for m in &messages {
+                    self.log(fmi2OK, &format!("{what}: {m}"));
                 }
-                fmi2Warning
+                fmi2OK
             }
             Err(e) => {
                 self.log(fmi2Error, &format!("{what}: {e}"));
@@ -268,6 +278,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             model: Model::new(Arc::new(setup)),
             strings: Vec::new(),
             poisoned: false,
+            states: std::collections::HashMap::new(),
         });
         Box::into_raw(inst) as fmi2Component
     });
@@ -484,45 +495,149 @@ unsafe fn unsupported(c: fmi2Component, what: &str, why: &str) -> fmi2Status {
     }
 }
 
-const NO_STATE: &str = "canGetAndSetFMUstate = false: re-run from the start, or fmi2Reset";
+impl Instance {
+    /// Stores `model` as the state `*state` (a new one when `*state` is null).
+    fn put_state(&mut self, what: &str, state: *mut fmi2FMUstate, model: Model) -> fmi2Status {
+        if state.is_null() {
+            return self.report(what, Err("FMUstate is a null pointer".into()));
+        }
+        let handle = unsafe { *state } as usize;
+        if handle != 0 {
+            match self.states.get_mut(&handle) {
+                Some(m) => **m = model,
+                None => return self.report(what, Err(format!("FMUstate {handle:#x} is not a state of this instance"))),
+            }
+            return fmi2OK;
+        }
+        let boxed = Box::new(model);
+        let handle = &*boxed as *const Model as usize;
+        self.states.insert(handle, boxed);
+        unsafe { *state = handle as fmi2FMUstate };
+        fmi2OK
+    }
+
+    fn state(&self, what: &str, state: fmi2FMUstate) -> Result<&Model, fmi2Status> {
+        self.states
+            .get(&(state as usize))
+            .map(|m| &**m)
+            .ok_or_else(|| self.report(what, Err(format!("FMUstate {:#x} is not a state of this instance", state as usize))))
+    }
+}
 
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, _state: *mut fmi2FMUstate) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2GetFMUstate", NO_STATE) }
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance(c, "fmi2GetFMUstate", |i| {
+            let copy = i.model.clone();
+            i.put_state("fmi2GetFMUstate", state, copy)
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _state: fmi2FMUstate) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2SetFMUstate", NO_STATE) }
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance(c, "fmi2SetFMUstate", |i| match i.state("fmi2SetFMUstate", state) {
+            Ok(m) => {
+                i.model = m.clone();
+                fmi2OK
+            }
+            Err(status) => status,
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, _state: *mut fmi2FMUstate) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2FreeFMUstate", NO_STATE) }
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance(c, "fmi2FreeFMUstate", |i| {
+            if state.is_null() || (*state).is_null() {
+                // The standard: a null state is ignored.
+                return fmi2OK;
+            }
+            if i.states.remove(&(*state as usize)).is_none() {
+                return i.report(
+                    "fmi2FreeFMUstate",
+                    Err(format!("FMUstate {:#x} is not a state of this instance", *state as usize)),
+                );
+            }
+            *state = std::ptr::null_mut();
+            fmi2OK
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     c: fmi2Component,
-    _state: fmi2FMUstate,
-    _size: *mut usize,
+    state: fmi2FMUstate,
+    size: *mut usize,
 ) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2SerializedFMUstateSize", NO_STATE) }
+    let what = "fmi2SerializedFMUstateSize";
+    unsafe {
+        with_instance(c, what, |i| {
+            if size.is_null() {
+                return i.report(what, Err("size is a null pointer".into()));
+            }
+            match i.state(what, state) {
+                Ok(m) => {
+                    *size = m.serialize().len();
+                    fmi2OK
+                }
+                Err(status) => status,
+            }
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: fmi2Component,
-    _state: fmi2FMUstate,
-    _bytes: *mut fmi2Byte,
-    _size: usize,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
 ) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2SerializeFMUstate", NO_STATE) }
+    let what = "fmi2SerializeFMUstate";
+    unsafe {
+        with_instance(c, what, |i| {
+            let data = match i.state(what, state) {
+                Ok(m) => m.serialize(),
+                Err(status) => return status,
+            };
+            if data.len() > size {
+                return i.report(
+                    what,
+                    Err(format!("size = {size}: the state has {} bytes (fmi2SerializedFMUstateSize)", data.len())),
+                );
+            }
+            let Some(out) = slice_mut(i, what, "serializedState", bytes as *mut u8, data.len()) else {
+                return fmi2Error;
+            };
+            out.copy_from_slice(&data);
+            fmi2OK
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
-    _bytes: *const fmi2Byte,
-    _size: usize,
-    _state: *mut fmi2FMUstate,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2DeSerializeFMUstate", NO_STATE) }
+    let what = "fmi2DeSerializeFMUstate";
+    unsafe {
+        with_instance(c, what, |i| {
+            let Some(data) = slice(i, what, "serializedState", bytes as *const u8, size) else {
+                return fmi2Error;
+            };
+            match Model::deserialize(i.model.setup(), data) {
+                Ok(m) => i.put_state(what, state, m),
+                Err(e) => i.report(what, Err(e)),
+            }
+        })
+    }
 }
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(

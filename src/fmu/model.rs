@@ -12,16 +12,32 @@
 //! point; the price is that the sensor trails the host by one step: the
 //! outputs after `fmi2DoStep(t, h)` describe the passages up to `t`, and
 //! every estimate carries the instant it describes (`<wheel>.est.t`).
+//!
+//! Time: the communication points lie on a grid `start + k·grid` (the
+//! `communication_grid` parameter, by default the vehicle's step; 0 = the
+//! first step's size). Each point is mapped to its grid index `k` within
+//! [`GRID_TOLERANCE`] of a grid step and the nodes see `start + k·grid`,
+//! never the host's own float: a host that writes its time as a running
+//! sum, as `k·h` or rounded to 1e-9 s gets the same bits, the ones the
+//! in-loop run's `steps · dt` has. A point (or a step) off the grid by more
+//! is refused.
 
 use crate::estimator::cascade::{Cascade, WheelEstimator};
 use crate::node::TireNode;
+use crate::sensor::config::FaultConfig;
 use crate::sensor::{SensorConfig, TireGeometry};
 use crate::tire::{MagicFormula, MfOptions, Side, SlipInput, TireParams};
 use crate::types::{Feature, TireState, Wheel};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::vars::{BooleanVar, Defaults, Input, IntegerOutput, IntegerVar, RealOutput, RealVar, StringVar};
+use super::vars::{
+    BooleanVar, Defaults, FaultRate, Input, IntegerOutput, IntegerVar, RealOutput, RealVar, StringVar,
+};
+
+/// How far a communication point (or step) may lie off the grid, as a
+/// fraction of the grid step (1 µs at 1 ms).
+pub const GRID_TOLERANCE: f64 = 1e-3;
 
 /// The instance-wide facts `itire fmu` writes to `resources/setup.toml`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -42,9 +58,13 @@ pub struct SetupFile {
     pub friction_scale: f64,
     pub alpha_star: bool,
     pub limit_checks: bool,
+    /// The vehicle's step \[s]: the communication grid's default.
+    pub step_s: f64,
+    /// The default preset's `[sensor.faults]`: the fault parameters' starts.
+    pub faults: FaultConfig,
 }
 
-pub const SETUP_FORMAT: &str = "itire-fmu-1";
+pub const SETUP_FORMAT: &str = "itire-fmu-2";
 pub const SETUP_FILE: &str = "setup.toml";
 /// The .tir files of the front and rear axle, under `resources/`.
 pub const TIRE_FILES: [&str; 2] = ["tires/front.tir", "tires/rear.tir"];
@@ -110,6 +130,8 @@ impl Setup {
             seed: f.seed,
             preset: f.preset.clone(),
             presets: f.presets.clone(),
+            grid: f.step_s,
+            faults: f.faults.clone(),
         }
     }
 
@@ -127,26 +149,89 @@ pub enum Phase {
     Terminated,
 }
 
-/// A call's result: the warnings to log, or the error.
+/// A call's result: the messages to log with fmi2OK (states of the car
+/// worth telling, not errors), or the error.
 pub type Outcome = Result<Vec<String>, String>;
 
+/// The parameters (what a serialized state carries besides the steps).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parameters {
+    pub temperature_c: f64,
+    pub seed: i32,
+    pub spin_angle_input: bool,
+    pub preset: String,
+    /// The communication grid's step \[s]; 0 = the first step's size.
+    pub grid: f64,
+    pub faults: FaultConfig,
+}
+
+/// The communication grid once the first step fixed it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Grid {
+    start: f64,
+    step: f64,
+    /// The grid index the next communication point must have.
+    next: u64,
+}
+
+impl Grid {
+    fn at(&self, k: u64) -> f64 {
+        self.start + k as f64 * self.step
+    }
+    /// The grid steps in `h`, within the tolerance.
+    fn steps_in(&self, h: f64) -> Result<u64, String> {
+        let m = (h / self.step).round();
+        if !(m >= 1.0 && (h - m * self.step).abs() <= GRID_TOLERANCE * self.step && m < 1e15) {
+            return Err(format!(
+                "communicationStepSize = {h} s: expected a multiple of the communication grid's {} s (to {GRID_TOLERANCE} of it; \
+                 set the communication_grid parameter to the host's step)",
+                self.step
+            ));
+        }
+        Ok(m as u64)
+    }
+    /// The grid index of the point `t`, within the tolerance.
+    fn index_of(&self, t: f64) -> Result<u64, String> {
+        let k = ((t - self.start) / self.step).round();
+        if !(k >= 0.0 && k < 1e15 && (t - (self.start + k * self.step)).abs() <= GRID_TOLERANCE * self.step) {
+            return Err(format!(
+                "currentCommunicationPoint = {t} s is off the communication grid {} + k*{} s (by more than {GRID_TOLERANCE} of a grid step)",
+                self.start, self.step
+            ));
+        }
+        Ok(k as u64)
+    }
+}
+
+/// One successful fmi2DoStep as the host called it, with the inputs it had:
+/// a serialized state is the parameters and these (replayed on load).
+#[derive(Debug, Clone, PartialEq)]
+struct StepCall {
+    t: f64,
+    h: f64,
+    inputs: [[f64; Input::ALL.len()]; 4],
+}
+
+#[derive(Clone)]
 pub struct Model {
     setup: Arc<Setup>,
     phase: Phase,
-    temperature_c: f64,
-    seed: i32,
-    spin_angle_input: bool,
-    preset: String,
+    params: Parameters,
     inputs: [[f64; Input::ALL.len()]; 4],
     nodes: Vec<TireNode>,
     /// The tire states at the previous step's communication point, and that step's size.
     prev: Option<([TireState; 4], f64)>,
+    grid: Option<Grid>,
     /// Where the sensors are: the newest communication point they reached.
     sensor_time: f64,
     /// The end of the last successful step (t + h).
     step_end: f64,
     /// Per wheel, the newest reading of each feature.
     features: [[f64; Feature::COUNT]; 4],
+    /// Per wheel: airborne, rolling backwards at the last step (logged when it starts).
+    conditions: [[bool; 2]; 4],
+    /// Every successful step since initialization (fmi2SerializeFMUstate).
+    calls: Vec<StepCall>,
 }
 
 impl Model {
@@ -154,18 +239,29 @@ impl Model {
         let d = setup.defaults();
         Model {
             phase: Phase::Instantiated,
-            temperature_c: d.temperature_c,
-            seed: d.seed,
-            spin_angle_input: false,
-            preset: d.preset,
+            params: Parameters {
+                temperature_c: d.temperature_c,
+                seed: d.seed,
+                spin_angle_input: false,
+                preset: d.preset,
+                grid: d.grid,
+                faults: d.faults,
+            },
             inputs: std::array::from_fn(|k| Input::ALL.map(|i| super::vars::input_start(i, d.pressure[k]))),
             nodes: Vec::new(),
             prev: None,
+            grid: None,
             sensor_time: 0.0,
             step_end: 0.0,
             features: [[0.0; Feature::COUNT]; 4],
+            conditions: [[false; 2]; 4],
+            calls: Vec::new(),
             setup,
         }
+    }
+
+    pub fn setup(&self) -> Arc<Setup> {
+        Arc::clone(&self.setup)
     }
 
     pub fn phase(&self) -> Phase {
@@ -191,16 +287,21 @@ impl Model {
             return Err("fmi2ExitInitializationMode: only in initialization mode".into());
         }
         let s = Arc::clone(&self.setup);
-        let dir = s.dir.join(preset_dir(&self.preset));
+        let dir = s.dir.join(preset_dir(&self.params.preset));
         let sensor_path = dir.join("sensor.toml");
-        let sensor = SensorConfig::from_toml_str(&read(&dir, "sensor.toml")?)
+        let mut sensor = SensorConfig::from_toml_str(&read(&dir, "sensor.toml")?)
             .map_err(|e| format!("{}: {e}", sensor_path.display()))?;
+        // The fault parameters replace the preset's rates and seed.
+        sensor.faults.seed = self.params.faults.seed;
+        for f in FaultRate::ALL {
+            f.set(&mut sensor.faults, f.get(&self.params.faults));
+        }
         let cascades: Option<[Arc<Cascade>; 2]> =
             crate::scenario::load_estimator(&dir.join("estimator")).map_err(|e| e.to_string())?;
         let mut nodes = Vec::with_capacity(4);
         for w in Wheel::ALL {
             let estimator = cascades.as_ref().map(|c| WheelEstimator::new(Arc::clone(&c[Setup::axle(w)]), w));
-            let node = TireNode::new(&sensor, s.geometry[Setup::axle(w)], w, self.seed as u64, estimator)
+            let node = TireNode::new(&sensor, s.geometry[Setup::axle(w)], w, self.params.seed as u64, estimator)
                 .map_err(|e| e.to_string())?;
             nodes.push(node);
         }
@@ -236,7 +337,27 @@ impl Model {
                         crate::error::num(v)
                     ));
                 }
-                self.temperature_c = v;
+                self.params.temperature_c = v;
+                Ok(())
+            }
+            Some(RealVar::Grid) => {
+                self.parameters_settable("communication_grid")?;
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!(
+                        "communication_grid = {} s: expected >= 0 (0 = the first step's size)",
+                        crate::error::num(v)
+                    ));
+                }
+                self.params.grid = v;
+                Ok(())
+            }
+            Some(RealVar::Fault(f)) => {
+                let name = format!("faults.{}", f.field());
+                self.parameters_settable(&name)?;
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!("{name} = {} 1/s: expected a rate >= 0", crate::error::num(v)));
+                }
+                f.set(&mut self.params.faults, v);
                 Ok(())
             }
             Some(RealVar::Input(w, i)) => {
@@ -253,7 +374,9 @@ impl Model {
     pub fn get_real(&self, vr: u32) -> Result<f64, String> {
         Ok(
             match RealVar::from_vr(vr).ok_or_else(|| format!("no Real variable has value reference {vr}"))? {
-                RealVar::Temperature => self.temperature_c,
+                RealVar::Temperature => self.params.temperature_c,
+                RealVar::Grid => self.params.grid,
+                RealVar::Fault(f) => f.get(&self.params.faults),
                 RealVar::Input(w, i) => self.inputs[w.index()][i as usize],
                 RealVar::Output(w, o) => self.real_output(w, o),
             },
@@ -285,7 +408,15 @@ impl Model {
                 if v < 0 {
                     return Err(format!("seed = {v}: expected >= 0"));
                 }
-                self.seed = v;
+                self.params.seed = v;
+                Ok(())
+            }
+            Some(IntegerVar::FaultSeed) => {
+                self.parameters_settable("faults.seed")?;
+                if v < 0 {
+                    return Err(format!("faults.seed = {v}: expected >= 0"));
+                }
+                self.params.faults.seed = v as u64;
                 Ok(())
             }
         }
@@ -296,7 +427,8 @@ impl Model {
             IntegerVar::from_vr(vr).ok_or_else(|| format!("no Integer variable has value reference {vr}"))?;
         let count = |n: u64| i32::try_from(n).unwrap_or(i32::MAX);
         Ok(match var {
-            IntegerVar::Seed => self.seed,
+            IntegerVar::Seed => self.params.seed,
+            IntegerVar::FaultSeed => i32::try_from(self.params.faults.seed).unwrap_or(i32::MAX),
             IntegerVar::Output(w, o) => match self.nodes.get(w.index()) {
                 None => 0,
                 Some(node) => match o {
@@ -321,7 +453,7 @@ impl Model {
             None => Err(format!("no Boolean variable has value reference {vr}")),
             Some(b) => {
                 self.parameters_settable(b.name())?;
-                self.spin_angle_input = v;
+                self.params.spin_angle_input = v;
                 Ok(())
             }
         }
@@ -329,7 +461,7 @@ impl Model {
 
     pub fn get_boolean(&self, vr: u32) -> Result<bool, String> {
         BooleanVar::from_vr(vr)
-            .map(|_| self.spin_angle_input)
+            .map(|_| self.params.spin_angle_input)
             .ok_or_else(|| format!("no Boolean variable has value reference {vr}"))
     }
 
@@ -344,7 +476,7 @@ impl Model {
                         self.setup.file.presets.join(", ")
                     ));
                 }
-                self.preset = v.to_string();
+                self.params.preset = v.to_string();
                 Ok(())
             }
         }
@@ -352,24 +484,25 @@ impl Model {
 
     pub fn get_string(&self, vr: u32) -> Result<&str, String> {
         StringVar::from_vr(vr)
-            .map(|_| self.preset.as_str())
+            .map(|_| self.params.preset.as_str())
             .ok_or_else(|| format!("no String variable has value reference {vr}"))
     }
 
-    /// The tire state of wheel `k` at `t` from its inputs, checked; warnings
-    /// go to `warnings`.
+    /// The tire state of wheel `k` at `t` from its inputs, checked; the
+    /// car's conditions (airborne, rolling backwards) go to `conditions`
+    /// with their messages.
     fn state(
         &self,
         k: usize,
         t: f64,
         prev: Option<&(TireState, f64)>,
-        warnings: &mut Vec<String>,
+        conditions: &mut [Option<String>; 2],
     ) -> Result<TireState, String> {
         let w = Wheel::ALL[k];
         let u = &self.inputs[k];
         let get = |i: Input| u[i as usize];
         for i in Input::ALL {
-            if i == Input::SpinAngle && !self.spin_angle_input {
+            if i == Input::SpinAngle && !self.params.spin_angle_input {
                 continue;
             }
             if !get(i).is_finite() {
@@ -395,14 +528,14 @@ impl Model {
             }
         }
         if fz < 0.0 {
-            warnings.push(format!("{w}.Fz = {fz} N < 0: read as 0 (airborne)"));
+            conditions[0] = Some(format!("{w}.Fz = {fz} N < 0 at t = {t} s: read as 0 (airborne)"));
         }
         if omega < 0.0 && vx > 0.0 {
-            warnings.push(format!(
-                "{w}.omega = {omega} rad/s < 0 while {w}.vx = {vx} m/s > 0: the wheel spins backwards while rolling forward"
+            conditions[1] = Some(format!(
+                "{w}.omega = {omega} rad/s < 0 while {w}.vx = {vx} m/s > 0 at t = {t} s: the wheel spins backwards while rolling forward"
             ));
         }
-        let spin_angle = if self.spin_angle_input {
+        let spin_angle = if self.params.spin_angle_input {
             get(Input::SpinAngle)
         } else {
             // Backward Euler, as the vehicle integrates its wheels: the new
@@ -444,6 +577,7 @@ impl Model {
 
     /// fmi2DoStep(t, h): the inputs are the tire state at `t`; every node
     /// advances from the previous communication point to `t` (module docs).
+    /// An error leaves the instance as it was.
     pub fn do_step(&mut self, t: f64, h: f64) -> Outcome {
         if self.phase != Phase::Stepping {
             return Err("fmi2DoStep: only after fmi2ExitInitializationMode (and before fmi2Terminate)".into());
@@ -460,23 +594,28 @@ impl Model {
                 crate::error::num(t)
             ));
         }
-        if let Some((prev, h_prev)) = &self.prev {
-            let expected = prev[0].t + h_prev;
-            if (t - expected).abs() > 1e-9 * expected.abs().max(1.0) {
-                return Err(format!(
-                    "currentCommunicationPoint = {t} s: expected {expected} s (the previous point plus its step)"
-                ));
-            }
+        let mut grid = match self.grid {
+            Some(g) => g,
+            None => Grid { start: t, step: if self.params.grid > 0.0 { self.params.grid } else { h }, next: 0 },
+        };
+        let k = grid.index_of(t)?;
+        if k != grid.next {
+            return Err(format!(
+                "currentCommunicationPoint = {t} s: expected {} s (the previous point plus its step)",
+                grid.at(grid.next)
+            ));
         }
-        let mut warnings = Vec::new();
+        let m = grid.steps_in(h)?;
+        let t_grid = grid.at(k);
+        let mut conditions = [[None, None], [None, None], [None, None], [None, None]];
         let mut states = [TireState::default(); 4];
         for (k, s) in states.iter_mut().enumerate() {
             let prev = self.prev.as_ref().map(|(p, h)| (p[k], *h));
-            *s = self.state(k, t, prev.as_ref(), &mut warnings)?;
+            *s = self.state(k, t_grid, prev.as_ref(), &mut conditions[k])?;
         }
         if let Some((prev, _)) = &self.prev {
             for (k, node) in self.nodes.iter_mut().enumerate() {
-                for p in node.advance(&prev[k], &states[k], self.temperature_c) {
+                for p in node.advance(&prev[k], &states[k], self.params.temperature_c) {
                     for f in Feature::ALL {
                         if let Some(v) = p.features.get(f) {
                             self.features[k][f.index()] = v;
@@ -485,10 +624,27 @@ impl Model {
                 }
             }
         }
-        self.prev = Some((states, h));
-        self.sensor_time = t;
-        self.step_end = t + h;
-        Ok(warnings)
+        // The car's conditions are logged when they start.
+        let mut messages = Vec::new();
+        for (w, c) in conditions.into_iter().enumerate() {
+            for (j, message) in c.into_iter().enumerate() {
+                let now = message.is_some();
+                if let Some(text) = message.filter(|_| !self.conditions[w][j]) {
+                    messages.push(text);
+                }
+                self.conditions[w][j] = now;
+            }
+        }
+        grid.next = k + m;
+        // The step the spin angle integrates over: m grid steps (the
+        // vehicle's own dt at m = 1).
+        let h_grid = m as f64 * grid.step;
+        self.calls.push(StepCall { t, h, inputs: self.inputs });
+        self.grid = Some(grid);
+        self.prev = Some((states, h_grid));
+        self.sensor_time = t_grid;
+        self.step_end = grid.at(grid.next);
+        Ok(messages)
     }
 
     /// The end of the last successful step (fmi2GetRealStatus(fmi2LastSuccessfulTime)).
@@ -496,8 +652,149 @@ impl Model {
         self.step_end
     }
 
+    /// The state as bytes (fmi2SerializeFMUstate): the GUID, the
+    /// parameters, the phase, the inputs as set, and every successful step
+    /// call since initialization with its inputs. [`Self::deserialize`]
+    /// replays the calls, so the restored instance continues bit for bit
+    /// (the node is deterministic); its size and load time grow with the steps taken.
+    pub fn serialize(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(64 + self.calls.len() * (16 + 8 * 48));
+        b.extend_from_slice(STATE_MAGIC);
+        put_str(&mut b, &self.setup.file.guid);
+        let p = &self.params;
+        b.extend_from_slice(&p.temperature_c.to_le_bytes());
+        b.extend_from_slice(&p.seed.to_le_bytes());
+        b.push(u8::from(p.spin_angle_input));
+        put_str(&mut b, &p.preset);
+        b.extend_from_slice(&p.grid.to_le_bytes());
+        b.extend_from_slice(&p.faults.seed.to_le_bytes());
+        for f in FaultRate::ALL {
+            b.extend_from_slice(&f.get(&p.faults).to_le_bytes());
+        }
+        b.push(match self.phase {
+            Phase::Instantiated => 0,
+            Phase::Initialization => 1,
+            Phase::Stepping => 2,
+            Phase::Terminated => 3,
+        });
+        let put_inputs = |b: &mut Vec<u8>, u: &[[f64; Input::ALL.len()]; 4]| {
+            for v in u.iter().flatten() {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+        };
+        put_inputs(&mut b, &self.inputs);
+        b.extend_from_slice(&(self.calls.len() as u64).to_le_bytes());
+        for c in &self.calls {
+            b.extend_from_slice(&c.t.to_le_bytes());
+            b.extend_from_slice(&c.h.to_le_bytes());
+            put_inputs(&mut b, &c.inputs);
+        }
+        b
+    }
+
+    /// An instance of `setup` in the state [`Self::serialize`] wrote.
+    pub fn deserialize(setup: Arc<Setup>, bytes: &[u8]) -> Result<Model, String> {
+        let mut r = Reader { bytes, at: 0 };
+        if r.take(STATE_MAGIC.len())? != STATE_MAGIC {
+            return Err("not a serialized state of this FMU (no itire state header)".into());
+        }
+        let guid = r.string()?;
+        if guid != setup.file.guid {
+            return Err(format!("the state is of the FMU `{guid}`, not of this one `{}`", setup.file.guid));
+        }
+        let mut m = Model::new(setup);
+        let temperature = r.f64()?;
+        let seed = i32::from_le_bytes(r.array()?);
+        let spin = r.take(1)?[0] != 0;
+        let preset = r.string()?;
+        let grid = r.f64()?;
+        let fault_seed = u64::from_le_bytes(r.array()?);
+        let mut rates = [0.0; 4];
+        for v in &mut rates {
+            *v = r.f64()?;
+        }
+        let phase = r.take(1)?[0];
+        let inputs = r.inputs()?;
+        let n = u64::from_le_bytes(r.array()?);
+        // The parameters go through the setters: a state cannot carry what a host could not set.
+        m.set_real(RealVar::Temperature.vr(), temperature)?;
+        m.set_integer(IntegerVar::Seed.vr(), seed)?;
+        m.set_boolean(BooleanVar::SpinAngleInput.vr(), spin)?;
+        m.set_string(StringVar::SensorPreset.vr(), &preset)?;
+        m.set_real(RealVar::Grid.vr(), grid)?;
+        m.set_integer(IntegerVar::FaultSeed.vr(), i32::try_from(fault_seed).map_err(|_| "faults.seed out of range")?)?;
+        for (f, v) in FaultRate::ALL.into_iter().zip(rates) {
+            m.set_real(RealVar::Fault(f).vr(), v)?;
+        }
+        if phase > 3 || (phase < 2 && n > 0) {
+            return Err(format!("serialized state: phase {phase} with {n} steps"));
+        }
+        if phase >= 1 {
+            m.enter_initialization()?;
+        }
+        if phase >= 2 {
+            m.exit_initialization()?;
+            for _ in 0..n {
+                let (t, h) = (r.f64()?, r.f64()?);
+                m.inputs = r.inputs()?;
+                m.do_step(t, h).map_err(|e| format!("serialized state: replaying a step: {e}"))?;
+            }
+        }
+        if r.at != bytes.len() {
+            return Err(format!("serialized state: {} bytes after its end", bytes.len() - r.at));
+        }
+        m.inputs = inputs;
+        if phase == 3 {
+            m.phase = Phase::Terminated;
+        }
+        Ok(m)
+    }
+
     /// The nodes (bench, tests).
     pub fn nodes(&self) -> &[TireNode] {
         &self.nodes
+    }
+}
+
+const STATE_MAGIC: &[u8; 16] = b"itire-fmu-state1";
+
+fn put_str(b: &mut Vec<u8>, s: &str) {
+    b.extend_from_slice(&(s.len() as u32).to_le_bytes());
+    b.extend_from_slice(s.as_bytes());
+}
+
+/// Reads a serialized state; every read checks the length.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
+            format!("serialized state: truncated ({} bytes, wanted {} more at {})", self.bytes.len(), n, self.at)
+        })?;
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn array<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        let mut a = [0u8; N];
+        a.copy_from_slice(self.take(N)?);
+        Ok(a)
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_le_bytes(self.array()?))
+    }
+    fn string(&mut self) -> Result<String, String> {
+        let n = u32::from_le_bytes(self.array()?) as usize;
+        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "serialized state: a string is not UTF-8".into())
+    }
+    fn inputs(&mut self) -> Result<[[f64; Input::ALL.len()]; 4], String> {
+        let mut u = [[0.0; Input::ALL.len()]; 4];
+        for v in u.iter_mut().flatten() {
+            *v = self.f64()?;
+        }
+        Ok(u)
     }
 }

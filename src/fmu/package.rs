@@ -140,6 +140,7 @@ pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<
         files.push((format!("resources/{name}"), read_bytes(&vehicle.base_dir.join(file))?));
     }
 
+    let faults = sensor_config(vehicle_path, table, Some(&default_preset))?.faults;
     let mut setup = SetupFile {
         format: SETUP_FORMAT.into(),
         guid: String::new(),
@@ -153,6 +154,8 @@ pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<
         friction_scale: vehicle.config.road.friction_scale,
         alpha_star: tires.alpha_star,
         limit_checks: tires.limit_checks,
+        step_s: CosimSettings::default().step,
+        faults,
     };
     let defaults = Defaults {
         pressure: setup.pressure_pa,
@@ -160,6 +163,8 @@ pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<
         seed,
         preset: setup.preset.clone(),
         presets: presets.clone(),
+        grid: setup.step_s,
+        faults: setup.faults.clone(),
     };
     // The GUID and version: the crate version, the setup, the variables and
     // every resource file, so a changed calibration (or tire, sensor or
@@ -216,7 +221,7 @@ pub fn model_description(setup: &SetupFile, guid: &str, version: &str, d: &Defau
     );
     let _ = writeln!(
         x,
-        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
+        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#
     );
     x.push_str("  <UnitDefinitions>\n");
     for (name, base) in vars::UNITS {

@@ -3,7 +3,9 @@
 //! a name, unit or value reference cannot drift between them.
 //!
 //! Value references: per wheel `k` (L1, R1, L2, R2 = 0..3) a block of 64
-//! (`64·k + i`); the instance-wide parameters at 1000.
+//! (`64·k + i`: inputs 0…11, real outputs 16…33, integer outputs 40…46);
+//! the instance-wide parameters from 1000. Each value reference names one
+//! variable (unique across types, as FMI 3.0 requires).
 
 use crate::types::{Feature, Wheel};
 
@@ -224,6 +226,52 @@ impl IntegerOutput {
     }
 }
 
+/// A gauge fault kind of `[sensor.faults]` whose rate is a parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultRate {
+    Dropout,
+    Spike,
+    Saturation,
+    Stuck,
+}
+
+impl FaultRate {
+    pub const ALL: [FaultRate; 4] = [FaultRate::Dropout, FaultRate::Spike, FaultRate::Saturation, FaultRate::Stuck];
+    /// The field of `[sensor.faults]` (and the parameter's name after `faults.`).
+    pub fn field(self) -> &'static str {
+        match self {
+            FaultRate::Dropout => "dropout_rate",
+            FaultRate::Spike => "spike_rate",
+            FaultRate::Saturation => "saturation_rate",
+            FaultRate::Stuck => "stuck_rate",
+        }
+    }
+    pub fn description(self) -> &'static str {
+        match self {
+            FaultRate::Dropout => "dropout bursts per second and gauge (samples missing; quality bit 8)",
+            FaultRate::Spike => "single-sample spikes per second and gauge (quality bit 32 when rejected)",
+            FaultRate::Saturation => "ADC saturation bursts per second and gauge (quality bit 4)",
+            FaultRate::Stuck => "stuck-gauge episodes per second and gauge (quality bit 16)",
+        }
+    }
+    pub fn get(self, f: &crate::sensor::config::FaultConfig) -> f64 {
+        match self {
+            FaultRate::Dropout => f.dropout_rate,
+            FaultRate::Spike => f.spike_rate,
+            FaultRate::Saturation => f.saturation_rate,
+            FaultRate::Stuck => f.stuck_rate,
+        }
+    }
+    pub fn set(self, f: &mut crate::sensor::config::FaultConfig, v: f64) {
+        match self {
+            FaultRate::Dropout => f.dropout_rate = v,
+            FaultRate::Spike => f.spike_rate = v,
+            FaultRate::Saturation => f.saturation_rate = v,
+            FaultRate::Stuck => f.stuck_rate = v,
+        }
+    }
+}
+
 /// Which variable a value reference names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RealVar {
@@ -231,13 +279,19 @@ pub enum RealVar {
     Output(Wheel, RealOutput),
     /// Parameter: tire and DAQ temperature \[°C].
     Temperature,
+    /// Parameter: the step of the communication-point grid \[s] (0 = the first step's size).
+    Grid,
+    /// Parameter: a `[sensor.faults]` rate \[1/s].
+    Fault(FaultRate),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntegerVar {
     Output(Wheel, IntegerOutput),
-    /// Parameter: the seed of the noise and fault streams.
+    /// Parameter: the seed of the noise streams.
     Seed,
+    /// Parameter: the seed of the fault streams (`[sensor.faults] seed`).
+    FaultSeed,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -254,7 +308,16 @@ pub enum StringVar {
 
 const WHEEL_BLOCK: u32 = 64;
 const OUTPUT_BASE: u32 = 16;
+/// Integer outputs after the real ones: every value reference names one
+/// variable of one type (FMI 3.0 needs that; FMI 2.0 allows it).
+const INTEGER_OUTPUT_BASE: u32 = 40;
 const GLOBAL: u32 = 1000;
+const SEED: u32 = GLOBAL + 1;
+const SPIN_ANGLE_INPUT: u32 = GLOBAL + 2;
+const SENSOR_PRESET: u32 = GLOBAL + 3;
+const GRID: u32 = GLOBAL + 4;
+const FAULT_SEED: u32 = GLOBAL + 5;
+const FAULT_RATES: u32 = GLOBAL + 6;
 
 fn wheel_of(vr: u32) -> Option<(Wheel, u32)> {
     let k = vr / WHEEL_BLOCK;
@@ -267,17 +330,26 @@ impl RealVar {
             RealVar::Input(w, i) => WHEEL_BLOCK * w.index() as u32 + i.index(),
             RealVar::Output(w, o) => WHEEL_BLOCK * w.index() as u32 + OUTPUT_BASE + o.index(),
             RealVar::Temperature => GLOBAL,
+            RealVar::Grid => GRID,
+            RealVar::Fault(f) => FAULT_RATES + f as u32,
         }
     }
     pub fn from_vr(vr: u32) -> Option<RealVar> {
-        if vr == GLOBAL {
-            return Some(RealVar::Temperature);
+        match vr {
+            GLOBAL => return Some(RealVar::Temperature),
+            GRID => return Some(RealVar::Grid),
+            v if (FAULT_RATES..FAULT_RATES + FaultRate::ALL.len() as u32).contains(&v) => {
+                return Some(RealVar::Fault(FaultRate::ALL[(v - FAULT_RATES) as usize]));
+            }
+            _ => {}
         }
         let (w, i) = wheel_of(vr)?;
         if i < OUTPUT_BASE {
             Input::ALL.get(i as usize).map(|&inp| RealVar::Input(w, inp))
-        } else {
+        } else if i < INTEGER_OUTPUT_BASE {
             RealOutput::from_index(i - OUTPUT_BASE).map(|o| RealVar::Output(w, o))
+        } else {
+            None
         }
     }
     pub fn name(self) -> String {
@@ -285,6 +357,8 @@ impl RealVar {
             RealVar::Input(w, i) => format!("{w}.{}", i.name()),
             RealVar::Output(w, o) => format!("{w}.{}", o.name()),
             RealVar::Temperature => "tire_temperature".into(),
+            RealVar::Grid => "communication_grid".into(),
+            RealVar::Fault(f) => format!("faults.{}", f.field()),
         }
     }
 }
@@ -292,32 +366,36 @@ impl RealVar {
 impl IntegerVar {
     pub fn vr(self) -> u32 {
         match self {
-            IntegerVar::Output(w, o) => WHEEL_BLOCK * w.index() as u32 + OUTPUT_BASE + o.index(),
-            IntegerVar::Seed => GLOBAL,
+            IntegerVar::Output(w, o) => WHEEL_BLOCK * w.index() as u32 + INTEGER_OUTPUT_BASE + o.index(),
+            IntegerVar::Seed => SEED,
+            IntegerVar::FaultSeed => FAULT_SEED,
         }
     }
     pub fn from_vr(vr: u32) -> Option<IntegerVar> {
-        if vr == GLOBAL {
-            return Some(IntegerVar::Seed);
+        match vr {
+            SEED => return Some(IntegerVar::Seed),
+            FAULT_SEED => return Some(IntegerVar::FaultSeed),
+            _ => {}
         }
         let (w, i) = wheel_of(vr)?;
-        let o = *IntegerOutput::ALL.get(i.checked_sub(OUTPUT_BASE)? as usize)?;
+        let o = *IntegerOutput::ALL.get(i.checked_sub(INTEGER_OUTPUT_BASE)? as usize)?;
         Some(IntegerVar::Output(w, o))
     }
     pub fn name(self) -> String {
         match self {
             IntegerVar::Output(w, o) => format!("{w}.{}", o.name()),
             IntegerVar::Seed => "seed".into(),
+            IntegerVar::FaultSeed => "faults.seed".into(),
         }
     }
 }
 
 impl BooleanVar {
     pub fn vr(self) -> u32 {
-        GLOBAL
+        SPIN_ANGLE_INPUT
     }
     pub fn from_vr(vr: u32) -> Option<BooleanVar> {
-        (vr == GLOBAL).then_some(BooleanVar::SpinAngleInput)
+        (vr == SPIN_ANGLE_INPUT).then_some(BooleanVar::SpinAngleInput)
     }
     pub fn name(self) -> &'static str {
         "spin_angle_input"
@@ -326,10 +404,10 @@ impl BooleanVar {
 
 impl StringVar {
     pub fn vr(self) -> u32 {
-        GLOBAL
+        SENSOR_PRESET
     }
     pub fn from_vr(vr: u32) -> Option<StringVar> {
-        (vr == GLOBAL).then_some(StringVar::SensorPreset)
+        (vr == SENSOR_PRESET).then_some(StringVar::SensorPreset)
     }
     pub fn name(self) -> &'static str {
         "sensor_preset"
@@ -374,6 +452,10 @@ pub struct Defaults {
     pub preset: String,
     /// The presets whose estimator this FMU carries.
     pub presets: Vec<String>,
+    /// The communication grid's step \[s] (the vehicle's step).
+    pub grid: f64,
+    /// The default preset's `[sensor.faults]`.
+    pub faults: crate::sensor::config::FaultConfig,
 }
 
 /// Start value of a wheel's input.
@@ -435,8 +517,36 @@ pub fn table(d: &Defaults) -> Vec<Var> {
         causality: Causality::Parameter,
         start: Start::Integer(Some(d.seed)),
         unit: None,
-        description: "seed of the sensor noise and fault streams (itire run --seed)".into(),
+        description: "seed of the sensor noise streams (itire run --seed)".into(),
     });
+    v.push(Var {
+        name: RealVar::Grid.name(),
+        vr: RealVar::Grid.vr(),
+        causality: Causality::Parameter,
+        start: Start::Real(Some(d.grid)),
+        unit: Some("s"),
+        description: "step of the communication-point grid: every point is start + k*grid (to 1e-3 grid); \
+                      0 = the first communication step's size (docs/fmu.md)"
+            .into(),
+    });
+    v.push(Var {
+        name: IntegerVar::FaultSeed.name(),
+        vr: IntegerVar::FaultSeed.vr(),
+        causality: Causality::Parameter,
+        start: Start::Integer(Some(i32::try_from(d.faults.seed).unwrap_or(i32::MAX))),
+        unit: None,
+        description: "seed of the gauge fault streams ([sensor.faults] seed)".into(),
+    });
+    for f in FaultRate::ALL {
+        v.push(Var {
+            name: RealVar::Fault(f).name(),
+            vr: RealVar::Fault(f).vr(),
+            causality: Causality::Parameter,
+            start: Start::Real(Some(f.get(&d.faults))),
+            unit: Some("1/s"),
+            description: format!("[sensor.faults] {}: {}", f.field(), f.description()),
+        });
+    }
     v.push(Var {
         name: BooleanVar::SpinAngleInput.name().into(),
         vr: BooleanVar::SpinAngleInput.vr(),
@@ -458,7 +568,8 @@ pub fn table(d: &Defaults) -> Vec<Var> {
 }
 
 /// The units the table uses, with their SI base units (`<UnitDefinitions>`).
-pub const UNITS: [(&str, &str); 8] = [
+pub const UNITS: [(&str, &str); 9] = [
+    ("1/s", r#"s="-1""#),
     ("N", r#"kg="1" m="1" s="-2""#),
     ("rad", r#"rad="1""#),
     ("rad/s", r#"s="-1" rad="1""#),

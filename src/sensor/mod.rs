@@ -339,6 +339,21 @@ impl IntelligentTire {
         std::mem::take(&mut self.tap)
     }
 
+    /// The number of the first synthesis sample strictly after `t`
+    /// (sample n is at `t0 + n·dt_syn`).
+    fn first_sample_after(&self, t0: f64, t: f64) -> u64 {
+        let at = |n: u64| t0 + n as f64 * self.dt_syn;
+        let rel = (t - t0) / self.dt_syn;
+        let mut n = if rel.is_finite() && rel > 0.0 { rel.floor() as u64 } else { 0 };
+        while n > 0 && at(n - 1) > t {
+            n -= 1;
+        }
+        while at(n) <= t {
+            n += 1;
+        }
+        n
+    }
+
     /// Synthesizes and samples every gauge over (prev.t, next.t] at the sample
     /// rate, interpolating the TireState linearly (spin angle too) across the
     /// step, runs the feature extractor and appends every passage that closed
@@ -389,9 +404,11 @@ impl IntelligentTire {
             self.daq.tare(&unloaded, &first, temperature_c);
             self.tared = true;
         }
-        // First synthesis sample strictly after prev.t.
-        let rel0 = (prev.t - t0) / self.dt_syn;
-        let n_first = (rel0.floor() as i64 + 1).max(0) as u64;
+        // First synthesis sample strictly after prev.t, by the same test
+        // (t0 + n·dt_syn > t) that ends an interval below: contiguous
+        // intervals then take every sample exactly once, whatever the last
+        // bits of the interval's ends.
+        let n_first = self.first_sample_after(t0, prev.t);
         if n_first > self.n_syn {
             self.n_syn = n_first;
         }
@@ -425,7 +442,7 @@ impl IntelligentTire {
             let n_outputs = {
                 // Locals: the stores into the buffers cannot then alias the
                 // encoder's constants (re-read from `self` per sample before).
-                let (ctr0, dt_syn) = (self.dec_ctr, self.dt_syn);
+                let (ctr0, dt_syn, n_syn) = (self.dec_ctr, self.dt_syn, self.n_syn);
                 let (counts, scale) = (self.encoder_counts, self.encoder_scale);
                 let (block_t, block_enc) = (&mut self.block_t[..], &mut self.block_enc[..]);
                 let mut ctr = ctr0;
@@ -434,7 +451,8 @@ impl IntelligentTire {
                     ctr += 1;
                     if ctr == dec {
                         ctr = 0;
-                        let t = t_first + chunk_index(j) * dt_syn;
+                        // The output instant from the sample's number.
+                        let t = t0 + (n_syn + j as u64) as f64 * dt_syn;
                         let w = w_first + chunk_index(j) * dw;
                         block_t[k] = t;
                         // The encoder reads the spin angle; align it with the delayed signal.

@@ -162,6 +162,10 @@ pub struct Vehicle {
     front: MagicFormula,
     rear: MagicFormula,
     corners: [Corner; 4],
+    /// Steps taken since the last reset: the time is `steps · dt`, a product
+    /// of integers and the step, never a running sum (so every host that
+    /// counts steps gets the same bits).
+    steps: u64,
     t: f64,
     controls: Controls,
     /// [`Self::state`], computed once when the car moves (reset, step).
@@ -250,6 +254,7 @@ impl Vehicle {
             front,
             rear,
             corners,
+            steps: 0,
             t: 0.0,
             controls: Controls::default(),
             car_state: CarState::default(),
@@ -289,6 +294,7 @@ impl Vehicle {
         body.set_angvel(Vector::ZERO, true);
         self.prev_velocity = velocity;
         self.accel_world = Vector::ZERO;
+        self.steps = 0;
         self.t = 0.0;
         for (k, &fz) in loads.iter().enumerate() {
             let tire = if k < 2 { &self.front } else { &self.rear };
@@ -406,7 +412,8 @@ impl Vehicle {
             }
         }
         self.world.step();
-        self.t += dt;
+        self.steps += 1;
+        self.t = self.steps as f64 * dt;
         let v = self.world.bodies[self.body].linvel();
         self.accel_world = (v - self.prev_velocity) / dt;
         self.prev_velocity = v;
@@ -553,7 +560,7 @@ impl Vehicle {
         let brake = [0.5 * fs, 0.5 * fs, 0.5 * (1.0 - fs), 0.5 * (1.0 - fs)].map(|s| s * brake_total);
 
         let mut out = [(Vector::ZERO, Vector::ZERO, 0.0); 4];
-        let t = self.t + dt;
+        let t = (self.steps + 1) as f64 * dt;
         for k in 0..4 {
             let tire = if k < 2 { &self.front } else { &self.rear };
             let c = &mut self.corners[k];

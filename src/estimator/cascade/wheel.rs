@@ -66,6 +66,7 @@ const LIVE_REVOLUTIONS: f64 = 1.5;
 /// the calibration's feature walk, [`crate::estimator::align`]): the inputs of a block
 /// are of one instant (the estimate arrives up to one station gap later than
 /// that instant).
+#[derive(Clone)]
 pub struct WheelEstimator {
     cascade: Arc<Cascade>,
     wheel: Wheel,
