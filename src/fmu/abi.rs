@@ -57,46 +57,63 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
-/// What fmi2Instantiate hands out as the fmi2Component.
-struct Instance {
-    name: CString,
-    logger: fmi2CallbackLogger,
-    environment: fmi2ComponentEnvironment,
-    model: Model,
+/// The FMI 3.0 logger (`fmi3LogMessageCallback`).
+pub type fmi3LogMessageCallback =
+    Option<unsafe extern "C" fn(*mut c_void, c_int, *const c_char, *const c_char)>;
+
+/// The host's logger, of the FMI version the instance was made by.
+#[derive(Clone, Copy)]
+pub(super) enum Logger {
+    Fmi2(fmi2CallbackLogger),
+    Fmi3(fmi3LogMessageCallback),
+}
+
+/// What fmi2Instantiate (or fmi3InstantiateCoSimulation) hands out as the
+/// instance.
+pub(super) struct Instance {
+    pub(super) name: CString,
+    pub(super) logger: Logger,
+    pub(super) environment: fmi2ComponentEnvironment,
+    pub(super) model: Model,
     /// The strings fmi2GetString returned (valid until the next call).
-    strings: Vec<CString>,
+    pub(super) strings: Vec<CString>,
     /// A panic happened inside a call: the model may be inconsistent.
-    poisoned: bool,
+    pub(super) poisoned: bool,
     /// The FMU states handed out, by handle (the address of the boxed copy).
-    states: std::collections::HashMap<usize, Box<Model>>,
+    pub(super) states: std::collections::HashMap<usize, Box<Model>>,
 }
 
 /// Sends `message` to the host's logger (as `%s`, so a `%` in it is text).
-unsafe fn log_to(
-    logger: fmi2CallbackLogger,
+pub(super) unsafe fn log_to(
+    logger: Logger,
     env: fmi2ComponentEnvironment,
     name: &CStr,
     status: fmi2Status,
     message: &str,
 ) {
-    let Some(logger) = logger else { return };
     let category: &CStr = match status {
         fmi2OK => c"logStatusOK",
         fmi2Warning => c"logStatusWarning",
         _ => c"logStatusError",
     };
     let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
-    unsafe { logger(env, name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), text.as_ptr()) };
+    match logger {
+        Logger::Fmi2(Some(logger)) => unsafe {
+            logger(env, name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), text.as_ptr())
+        },
+        Logger::Fmi3(Some(logger)) => unsafe { logger(env, status, category.as_ptr(), text.as_ptr()) },
+        _ => {}
+    }
 }
 
 impl Instance {
-    fn log(&self, status: fmi2Status, message: &str) {
+    pub(super) fn log(&self, status: fmi2Status, message: &str) {
         unsafe { log_to(self.logger, self.environment, &self.name, status, message) };
     }
 
     /// Logs an outcome and turns it into a status: its messages are states
     /// of the car (logged, fmi2OK), its error fmi2Error.
-    fn report(&self, what: &str, outcome: Outcome) -> fmi2Status {
+    pub(super) fn report(&self, what: &str, outcome: Outcome) -> fmi2Status {
         match outcome {
             Ok(messages) => {
                 for m in &messages {
@@ -113,7 +130,7 @@ impl Instance {
 }
 
 /// Runs `f` on the instance behind `c`, catching panics.
-unsafe fn with_instance(
+pub(super) unsafe fn with_instance(
     c: fmi2Component,
     what: &str,
     f: impl FnOnce(&mut Instance) -> fmi2Status,
@@ -142,7 +159,7 @@ unsafe fn with_instance(
 }
 
 /// The array `p[..n]`, or an error naming the argument when it is null.
-unsafe fn slice<'a, T>(inst: &Instance, what: &str, arg: &str, p: *const T, n: usize) -> Option<&'a [T]> {
+pub(super) unsafe fn slice<'a, T>(inst: &Instance, what: &str, arg: &str, p: *const T, n: usize) -> Option<&'a [T]> {
     if n == 0 {
         return Some(&[]);
     }
@@ -153,7 +170,7 @@ unsafe fn slice<'a, T>(inst: &Instance, what: &str, arg: &str, p: *const T, n: u
     Some(unsafe { std::slice::from_raw_parts(p, n) })
 }
 
-unsafe fn slice_mut<'a, T>(
+pub(super) unsafe fn slice_mut<'a, T>(
     inst: &Instance,
     what: &str,
     arg: &str,
@@ -201,7 +218,7 @@ pub fn path_from_uri(uri: &str) -> Option<std::path::PathBuf> {
     Some(std::path::PathBuf::from(std::ffi::OsString::from_vec(out)))
 }
 
-unsafe fn text<'a>(s: fmi2String) -> Option<&'a str> {
+pub(super) unsafe fn text<'a>(s: fmi2String) -> Option<&'a str> {
     if s.is_null() { None } else { unsafe { CStr::from_ptr(s) }.to_str().ok() }
 }
 
@@ -246,7 +263,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let name = unsafe { text(instance_name) }.unwrap_or("itire");
         let cname = CString::new(name).unwrap_or_default();
         let fail = |m: String| {
-            unsafe { log_to(logger, env, &cname, fmi2Error, &format!("fmi2Instantiate: {m}")) };
+            unsafe { log_to(Logger::Fmi2(logger), env, &cname, fmi2Error, &format!("fmi2Instantiate: {m}")) };
             std::ptr::null_mut()
         };
         if fmu_type != FMI2_CO_SIMULATION {
@@ -273,7 +290,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         }
         let inst = Box::new(Instance {
             name: cname.clone(),
-            logger,
+            logger: Logger::Fmi2(logger),
             environment: env,
             model: Model::new(Arc::new(setup)),
             strings: Vec::new(),
@@ -497,7 +514,7 @@ unsafe fn unsupported(c: fmi2Component, what: &str, why: &str) -> fmi2Status {
 
 impl Instance {
     /// Stores `model` as the state `*state` (a new one when `*state` is null).
-    fn put_state(&mut self, what: &str, state: *mut fmi2FMUstate, model: Model) -> fmi2Status {
+    pub(super) fn put_state(&mut self, what: &str, state: *mut fmi2FMUstate, model: Model) -> fmi2Status {
         if state.is_null() {
             return self.report(what, Err("FMUstate is a null pointer".into()));
         }
@@ -516,7 +533,7 @@ impl Instance {
         fmi2OK
     }
 
-    fn state(&self, what: &str, state: fmi2FMUstate) -> Result<&Model, fmi2Status> {
+    pub(super) fn state(&self, what: &str, state: fmi2FMUstate) -> Result<&Model, fmi2Status> {
         self.states
             .get(&(state as usize))
             .map(|m| &**m)

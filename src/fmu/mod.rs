@@ -9,6 +9,7 @@
 //! - [`package`]: `modelDescription.xml`, `resources/` and the zip.
 
 pub mod abi;
+pub mod abi3;
 pub mod model;
 pub mod package;
 pub mod vars;

@@ -40,6 +40,10 @@ pub struct FmuArgs {
     /// The FMU file to write.
     #[arg(long)]
     pub out: PathBuf,
+    /// The FMI version of the FMU: 2 (FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation); the same
+    /// library and node either way.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub fmi: u8,
     /// The FMU's shared library (default: the libitire.so that `cargo build --release` puts next to
     /// the itire binary).
     #[arg(long)]
@@ -86,6 +90,14 @@ fn zip_path(p: &Path) -> String {
 
 /// Everything `resources/` and `modelDescription.xml` hold, for `vehicle_path`.
 pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<Package> {
+    assemble_fmi(vehicle_path, preset, seed, 2)
+}
+
+/// [`assemble`] for FMI `fmi` (2 or 3): the model description differs, so does the GUID.
+pub fn assemble_fmi(vehicle_path: &Path, preset: Option<&str>, seed: u64, fmi: u8) -> Result<Package> {
+    let describe = |s: &SetupFile, g: &str, v: &str, d: &Defaults| {
+        if fmi == 3 { model_description_3(s, g, v, d) } else { model_description(s, g, v, d) }
+    };
     let file = VehicleFile::load(vehicle_path)?;
     let vehicle = &file.vehicle;
     let table = &file.sensor;
@@ -174,7 +186,7 @@ pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<
     let setup_text =
         |s: &SetupFile| toml::to_string(s).map_err(|e| Error::Other(format!("setup as TOML: {e}")));
     hash.update(setup_text(&setup)?);
-    hash.update(model_description(&setup, "", "", &defaults));
+    hash.update(describe(&setup, "", "", &defaults));
     files.sort();
     for (name, bytes) in &files {
         hash.update((name.len() as u64).to_le_bytes());
@@ -190,7 +202,7 @@ pub fn assemble(vehicle_path: &Path, preset: Option<&str>, seed: u64) -> Result<
     setup.guid = guid.clone();
     files.push((format!("resources/{SETUP_FILE}"), setup_text(&setup)?.into_bytes()));
 
-    let xml = model_description(&setup, &guid, &version, &defaults);
+    let xml = describe(&setup, &guid, &version, &defaults);
     files.insert(0, ("modelDescription.xml".into(), xml.into_bytes()));
     Ok(Package { files, guid, version, presets })
 }
@@ -286,6 +298,97 @@ pub fn model_description(setup: &SetupFile, guid: &str, version: &str, d: &Defau
     x
 }
 
+/// `modelDescription.xml` of the FMI 3.0 FMU from the same variable table
+/// (plus the independent variable `time`).
+pub fn model_description_3(setup: &SetupFile, token: &str, version: &str, d: &Defaults) -> String {
+    let mut x = String::new();
+    let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        x,
+        r#"<fmiModelDescription fmiVersion="3.0" modelName="itire intelligent tires ({})" instantiationToken="{token}" description="{}" author="itire" version="{version}" generationTool="itire {}" variableNamingConvention="structured">"#,
+        escape(&setup.vehicle),
+        escape(
+            "The four strain-based intelligent tires (L1, R1, L2, R2) of one vehicle: inner-liner strain \
+             gauges, DAQ, feature extractor and calibrated fuzzy estimator of alpha, Fz, Fx, Fy. Inputs: the \
+             tire state the host simulates (ISO-W, SI)."
+        ),
+        setup.itire_version,
+    );
+    let _ = writeln!(
+        x,
+        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false" providesEvaluateDiscreteStates="false"/>"#
+    );
+    x.push_str("  <UnitDefinitions>\n");
+    for (name, base) in vars::UNITS {
+        let _ = writeln!(x, r#"    <Unit name="{}"><BaseUnit {base}/></Unit>"#, escape(name));
+    }
+    x.push_str("  </UnitDefinitions>\n");
+    x.push_str("  <DefaultExperiment startTime=\"0.0\" stepSize=\"0.001\"/>\n");
+    x.push_str("  <ModelVariables>\n");
+    let _ = writeln!(
+        x,
+        r#"    <Float64 name="time" valueReference="{}" causality="independent" variability="continuous" unit="s" description="simulated time: the end of the last step"/>"#,
+        super::abi3::TIME_VR
+    );
+    let mut outputs = Vec::new();
+    for v in vars::table(d) {
+        let (causality, variability, initial) = match v.causality {
+            Causality::Input => ("input", "continuous", None),
+            Causality::Output => {
+                outputs.push(v.vr);
+                ("output", "discrete", Some("calculated"))
+            }
+            Causality::Parameter => ("parameter", "fixed", Some("exact")),
+        };
+        let element = match &v.start {
+            Start::Real(_) => "Float64",
+            Start::Integer(_) => "Int32",
+            Start::Boolean(_) => "Boolean",
+            Start::String(_) => "String",
+        };
+        let _ = write!(
+            x,
+            r#"    <{element} name="{}" valueReference="{}" description="{}" causality="{causality}" variability="{variability}""#,
+            escape(&v.name),
+            v.vr,
+            escape(&v.description)
+        );
+        if let Some(initial) = initial {
+            let _ = write!(x, r#" initial="{initial}""#);
+        }
+        if let Some(u) = v.unit {
+            let _ = write!(x, r#" unit="{}""#, escape(u));
+        }
+        match &v.start {
+            Start::Real(Some(s)) => {
+                let _ = writeln!(x, r#" start="{}"/>"#, real(*s));
+            }
+            Start::Integer(Some(s)) => {
+                let _ = writeln!(x, r#" start="{s}"/>"#);
+            }
+            Start::Boolean(b) => {
+                let _ = writeln!(x, r#" start="{b}"/>"#);
+            }
+            Start::String(s) => {
+                let _ = writeln!(x, r#">"#);
+                let _ = writeln!(x, r#"      <Start value="{}"/>"#, escape(s));
+                let _ = writeln!(x, "    </{element}>");
+            }
+            Start::Real(None) | Start::Integer(None) => x.push_str("/>\n"),
+        }
+    }
+    x.push_str("  </ModelVariables>\n  <ModelStructure>\n");
+    // The outputs change only in fmi3DoStep: no direct feedthrough.
+    for vr in &outputs {
+        let _ = writeln!(x, r#"    <Output valueReference="{vr}" dependencies=""/>"#);
+    }
+    for vr in &outputs {
+        let _ = writeln!(x, r#"    <InitialUnknown valueReference="{vr}" dependencies=""/>"#);
+    }
+    x.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
+    x
+}
+
 /// The shared library next to the running executable (`cargo build`
 /// refreshes it with the binary; `cargo test` builds it into `deps/` only).
 pub fn library_path() -> Result<PathBuf> {
@@ -350,14 +453,17 @@ pub fn run(a: &FmuArgs) -> Result<()> {
         }
         None => library_path()?,
     };
-    let mut package = assemble(&vehicle, a.sensor.as_deref(), a.seed)?;
-    package.files.insert(1, (format!("binaries/linux64/{MODEL_IDENTIFIER}.so"), read_bytes(&lib)?));
+    let mut package = assemble_fmi(&vehicle, a.sensor.as_deref(), a.seed, a.fmi)?;
+    // FMI 3.0 names the platform folder <arch>-<os>.
+    let platform = if a.fmi == 3 { "x86_64-linux" } else { "linux64" };
+    package.files.insert(1, (format!("binaries/{platform}/{MODEL_IDENTIFIER}.so"), read_bytes(&lib)?));
     let bytes = zip(&package.files)?;
     crate::error::write_atomic(&a.out, &bytes)?;
     eprintln!(
-        "wrote {} ({:.1} MB, FMI 2.0 co-simulation, GUID {}, version {}, presets {})",
+        "wrote {} ({:.1} MB, FMI {}.0 co-simulation, GUID {}, version {}, presets {})",
         a.out.display(),
         bytes.len() as f64 / 1e6,
+        a.fmi,
         package.guid,
         package.version,
         package.presets.join(", ")
