@@ -100,17 +100,18 @@ def main():
     a.exitInitializationMode()
     assert run(a, vr, 400) != out_a, "seed = 7 gave the outputs of seed = 1"
 
-    # Bad inputs: fmi2Error (NaN, pressure) or fmi2Warning (Fz < 0, backwards spin), naming the variable.
+    # Bad inputs: fmi2Error (NaN, pressure), naming the variable; the car's states (Fz < 0, backwards
+    # spin) are fmi2OK with a logger message naming the variable.
     c = ctypes.c_uint
     d = ctypes.c_double
     t_next = 0.4
     b.setReal([vr["R2.Fz"]], [float("nan")])
     expect_error(b, "NaN Fz", "fmi2DoStep", d(t_next), d(1e-3), 1, naming="R2.Fz")
     b.setReal([vr["R2.Fz"]], [-5.0])
-    expect_error(b, "Fz < 0", "fmi2DoStep", d(t_next), d(1e-3), 1, status=fmi2Warning, naming="R2.Fz")
+    expect_error(b, "Fz < 0", "fmi2DoStep", d(t_next), d(1e-3), 1, status=fmi2OK, naming="R2.Fz")
     t_next += 1e-3
     b.setReal([vr["R2.Fz"], vr["L2.omega"]], [1000.0, -3.0])
-    expect_error(b, "omega < 0", "fmi2DoStep", d(t_next), d(1e-3), 1, status=fmi2Warning, naming="L2.omega")
+    expect_error(b, "omega < 0", "fmi2DoStep", d(t_next), d(1e-3), 1, status=fmi2OK, naming="L2.omega")
     t_next += 1e-3
     b.setReal([vr["L2.omega"], vr["L1.pressure"]], [90.0, 0.0])
     expect_error(b, "pressure 0", "fmi2DoStep", d(t_next), d(1e-3), 1, naming="L1.pressure")
@@ -118,13 +119,31 @@ def main():
     expect_error(b, "h = 0", "fmi2DoStep", d(t_next), d(0.0), 1, naming="communicationStepSize")
     expect_error(b, "h < 0", "fmi2DoStep", d(t_next), d(-1e-3), 1, naming="communicationStepSize")
     expect_error(b, "time jump", "fmi2DoStep", d(t_next + 1.0), d(1e-3), 1, naming="currentCommunicationPoint")
+    # Off the 1 ms grid by more than its tolerance (1e-3 of a grid step): refused; within it: taken.
+    expect_error(b, "off grid", "fmi2DoStep", d(t_next + 2e-4), d(1e-3), 1, naming="off the communication grid")
+    expect_error(b, "step off grid", "fmi2DoStep", d(t_next), d(1.5e-3), 1, naming="multiple of the communication grid")
     assert raw_status(b, "fmi2DoStep", d(t_next), d(1e-3), 1) == fmi2OK, "good step after bad ones"
     last = b.getRealStatus(2)  # fmi2LastSuccessfulTime: the end of that step
-    assert last == t_next + 1e-3, f"fmi2LastSuccessfulTime {last}, expected {t_next + 1e-3}"
+    assert abs(last - (t_next + 1e-3)) < 1e-12, f"fmi2LastSuccessfulTime {last}, expected {t_next + 1e-3}"
+    t_next += 1e-3
+    assert raw_status(b, "fmi2DoStep", d(t_next + 3e-7), d(1e-3 - 2e-7), 1) == fmi2OK, "a point within the grid tolerance"
+
+    # FMU states: a handle the instance did not hand out is refused; a null one is freed as a no-op.
+    bogus = ctypes.c_void_p(0x1234)
+    expect_error(b, "bogus state", "fmi2SetFMUstate", bogus, naming="not a state of this instance")
+    size = ctypes.c_size_t()
+    expect_error(b, "bogus state size", "fmi2SerializedFMUstateSize", bogus, ctypes.byref(size),
+                 naming="not a state of this instance")
+    null_state = ctypes.c_void_p()
+    assert raw_status(b, "fmi2FreeFMUstate", ctypes.byref(null_state)) == fmi2OK, "freeing a null state"
+    junk = (ctypes.c_char * 5)(*b"junk!")
+    out_state = ctypes.c_void_p()
+    expect_error(b, "junk bytes", "fmi2DeSerializeFMUstate", junk, ctypes.c_size_t(5), ctypes.byref(out_state),
+                 naming="serialized state")
 
     # Unsupported calls and misuse: fmi2Error with a message.
-    state_ptr = ctypes.c_void_p()
-    expect_error(b, "get state", "fmi2GetFMUstate", ctypes.byref(state_ptr), naming="not supported")
+    expect_error(b, "directional derivative", "fmi2GetDirectionalDerivative", None, ctypes.c_size_t(0), None,
+                 ctypes.c_size_t(0), None, None, naming="not supported")
     buf = (ctypes.c_double * 1)()
     expect_error(b, "unknown vr", "fmi2GetReal", (c * 1)(99999), ctypes.c_size_t(1), buf, naming="99999")
     expect_error(b, "set output", "fmi2SetReal", (c * 1)(vr["L1.est.Fz"]), ctypes.c_size_t(1), buf, naming="L1.est.Fz")
