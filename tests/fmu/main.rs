@@ -4,7 +4,14 @@
 //! estimates at the same instants, bit for bit (with their grip estimate and
 //! validity: `est.grip`, `est.valid`, `est.region`), and its Table 1; 2 and 5 ms
 //! host steps are scored; the C API holds up against misuse
-//! (`abi_checks.py`). Skips loudly when the venv is absent locally; fails in CI.
+//! (`abi_checks.py`, `call_orders.py`). The standard host paths give the same
+//! estimates bit for bit, FMI 2.0 and 3.0: `fmpy.simulate_fmu` with the run's
+//! timeseries as input (`simulate.py`), hand loops whose time is the CSV's,
+//! `k·h`, a running sum or rounded to 1e-9 s, a host that rolls every 10th
+//! step back and repeats it (and one through serialized states), and a
+//! strict host (any status but OK raises) through an airborne step; the
+//! fault parameters show in the quality outputs. Skips loudly when the venv
+//! is absent locally; fails in CI.
 
 use itire::cosim::{self, RunOptions};
 use itire::estimator::validity::SlipRegion;
@@ -160,9 +167,22 @@ fn fmpy_validates_and_reproduces_the_run() {
         Command::new(itire).args(["fmu", "--out"]).arg(&fmu).arg("--library").arg(&library).output().unwrap(),
         "itire fmu",
     );
+    let fmu3 = dir.join("f3-fmi3.fmu");
+    check(
+        Command::new(itire)
+            .args(["fmu", "--fmi", "3", "--out"])
+            .arg(&fmu3)
+            .arg("--library")
+            .arg(&library)
+            .output()
+            .unwrap(),
+        "itire fmu --fmi 3",
+    );
     let fmpy = python.with_file_name("fmpy");
-    let text = check(Command::new(&fmpy).arg("validate").arg(&fmu).output().unwrap(), "fmpy validate");
-    assert!(text.contains("No problems found"), "fmpy validate: {text}");
+    for f in [&fmu, &fmu3] {
+        let text = check(Command::new(&fmpy).arg("validate").arg(f).output().unwrap(), "fmpy validate");
+        assert!(text.contains("No problems found"), "fmpy validate {}: {text}", f.display());
+    }
 
     let run = dir.join("run");
     check(
@@ -192,11 +212,70 @@ fn fmpy_validates_and_reproduces_the_run() {
     for ((name, ..), out) in cases.iter().zip(children) {
         check(out, &format!("drive.py {name}"));
     }
+    // The standard host paths at 1 ms, FMI 2.0 and 3.0: each must give the
+    // 1 ms host's estimates (checked against the run below) bit for bit.
+    let same: [(&str, &Path, &[&str]); 15] = [
+        ("kh", &fmu, &["--time", "kh"]),
+        ("sum", &fmu, &["--time", "sum"]),
+        ("round9", &fmu, &["--time", "round9"]),
+        ("rollback", &fmu, &["--rollback", "10"]),
+        ("rollback-bytes", &fmu, &["--rollback", "1000", "--serialize"]),
+        ("strict-airborne", &fmu, &["--strict", "--airborne", "3000"]),
+        ("fmi3", &fmu3, &[]),
+        ("fmi3-kh", &fmu3, &["--time", "kh"]),
+        ("fmi3-round9", &fmu3, &["--time", "round9"]),
+        ("fmi3-rollback", &fmu3, &["--rollback", "10", "--time", "sum"]),
+        ("fmi3-rollback-bytes", &fmu3, &["--rollback", "1000", "--serialize"]),
+        ("fmi3-strict-airborne", &fmu3, &["--strict", "--airborne", "3000"]),
+        ("simulate", &fmu, &[]),
+        ("fmi3-simulate", &fmu3, &[]),
+        ("faults", &fmu, &["--faults", "2"]),
+    ];
+    for (name, f, extra) in same {
+        let out = dir.join(format!("{name}.csv"));
+        let output = if name.ends_with("simulate") {
+            Command::new(&python).arg(script("simulate.py")).arg(f).arg(run.join("timeseries.csv")).arg(&out).output()
+        } else {
+            drive(&python, f, &run, &out, 1, extra).output()
+        };
+        let text = check(output.unwrap(), &format!("host {name}"));
+        if name.contains("rollback") {
+            assert!(!text.contains(" 0 roll-backs"), "{name}: no step was rolled back: {text}");
+        }
+    }
+    let estimates_of = |name: &str| -> Vec<Vec<String>> {
+        // Without the host's own time column: the estimates, their instants and flags.
+        read_csv(&dir.join(format!("{name}.csv"))).1.into_iter().map(|r| r[1..].to_vec()).collect()
+    };
+    let reference = estimates_of("1ms");
+    for (name, ..) in same.iter().filter(|(n, ..)| *n != "faults" && !n.contains("airborne")) {
+        let got = estimates_of(name);
+        assert_eq!(got.len(), reference.len(), "{name}: estimate count");
+        for (g, r) in got.iter().zip(&reference) {
+            assert_eq!(g, r, "{name}: an estimate differs from the 1 ms host's");
+        }
+    }
+    // One airborne step (L1.Fz = -50 N) in a strict host: the run completes
+    // (fmi2OK), the estimates still come.
+    for name in ["strict-airborne", "fmi3-strict-airborne"] {
+        let got = estimates_of(name);
+        assert!(got.len() as f64 >= 0.98 * reference.len() as f64, "{name}: {} estimates", got.len());
+    }
+    // Injected gauge faults show in the estimates' quality (bit 1: a fault
+    // seen); the run without faults has none.
+    let fault_bit = |rows: &[Vec<String>]| rows.iter().filter(|r| r[7].parse::<u32>().unwrap() & 1 != 0).count();
+    assert_eq!(fault_bit(&reference), 0, "the fault-free run flagged a fault");
+    let faulty = estimates_of("faults");
+    assert!(fault_bit(&faulty) > 0, "2 faults/s per gauge: no estimate flagged a fault");
+    eprintln!("faults 2/s: {} estimates, {} flagged (fault seen)", faulty.len(), fault_bit(&faulty));
+
     let abi = Command::new(&python).arg(script("abi_checks.py")).arg(&fmu).output().unwrap();
     assert!(check(abi, "abi_checks.py").trim_end().ends_with("ok"));
-    // Random call orders, bad steps and values: statuses, never a crash.
-    let orders = Command::new(&python).arg(script("call_orders.py")).arg(&fmu).output().unwrap();
-    assert!(check(orders, "call_orders.py").lines().any(|l| l.starts_with("ok ")));
+    for f in [&fmu, &fmu3] {
+        // Random call orders, bad steps and values, FMU states: statuses, never a crash.
+        let orders = Command::new(&python).arg(script("call_orders.py")).arg(f).output().unwrap();
+        assert!(check(orders, "call_orders.py").lines().any(|l| l.starts_with("ok ")));
+    }
 
     // Two fmpy runs: bit-identical.
     let a = std::fs::read(dir.join("1ms.csv")).unwrap();
@@ -241,11 +320,7 @@ fn fmpy_validates_and_reproduces_the_run() {
             assert_eq!((g.valid, g.region), (*valid, *region), "{name}: {w} validity at t = {t}");
             for (q, x) in Quantity::ALL.iter().zip(v) {
                 let y = q.of_estimate(e);
-                assert!(
-                    (x - y).abs() <= 1e-9 * x.abs(),
-                    "{name}: {w} {} at t = {t}: run {x}, FMU {y}",
-                    q.name()
-                );
+                assert_eq!(x.to_bits(), y.to_bits(), "{name}: {w} {} at t = {t}: run {x}, FMU {y}", q.name());
             }
         }
         let table = table1(&truth, &got, warmup);
@@ -281,4 +356,81 @@ fn fmpy_validates_and_reproduces_the_run() {
         }
         eprintln!("{name} host step: largest Table 1 difference to the run {worst:.4}");
     }
+}
+
+/// The FMU's saved states in plain Rust (no host needed): a state
+/// serialized mid-run and loaded into a fresh instance continues bit for
+/// bit like the original; every truncation of the bytes and single-byte
+/// corruptions are refused or loaded, never a panic.
+#[test]
+fn serialized_states_continue_bit_for_bit_and_refuse_garbage() {
+    use itire::fmu::model::{Model, Setup};
+    use itire::fmu::vars::{Input, IntegerOutput, IntegerVar, RealOutput, RealVar};
+    use std::sync::Arc;
+    let dir = scratch("states");
+    let package = itire::fmu::package::assemble(&default_vehicle_path(), None, 1).unwrap();
+    itire::fmu::package::write_resources(&package, &dir).unwrap();
+    let setup = Arc::new(Setup::load(&dir).unwrap());
+    let mut a = Model::new(Arc::clone(&setup));
+    a.set_real(RealVar::Fault(itire::fmu::vars::FaultRate::Spike).vr(), 5.0).unwrap();
+    a.enter_initialization().unwrap();
+    a.exit_initialization().unwrap();
+    let h = 1e-3;
+    let step = |m: &mut Model, k: usize| {
+        let t = k as f64 * h;
+        for w in Wheel::ALL {
+            let vx = 22.0 + (t * 3.0).sin();
+            for (i, v) in [
+                (Input::Fz, 3500.0 + 400.0 * (t * 7.0).sin()),
+                (Input::Fy, 800.0 * (t * 2.0).sin()),
+                (Input::Alpha, 0.02 * (t * 2.0).sin()),
+                (Input::Omega, vx / 0.31),
+                (Input::Vx, vx),
+            ] {
+                m.set_real(RealVar::Input(w, i).vr(), v).unwrap();
+            }
+        }
+        m.do_step(t, h).unwrap();
+    };
+    let outputs = |m: &Model| -> Vec<u64> {
+        let mut v = Vec::new();
+        for w in Wheel::ALL {
+            v.extend(RealOutput::all().into_iter().map(|o| m.get_real(RealVar::Output(w, o).vr()).unwrap().to_bits()));
+            v.extend(IntegerOutput::ALL.map(|o| m.get_integer(IntegerVar::Output(w, o).vr()).unwrap() as u64));
+        }
+        v
+    };
+    for k in 0..600 {
+        step(&mut a, k);
+    }
+    let bytes = a.serialize();
+    let mut b = Model::deserialize(Arc::clone(&setup), &bytes).unwrap();
+    assert_eq!(outputs(&a), outputs(&b), "the loaded state's outputs");
+    let mut c = a.clone();
+    for k in 600..1400 {
+        step(&mut a, k);
+        step(&mut b, k);
+        step(&mut c, k);
+    }
+    assert_eq!(outputs(&a), outputs(&b), "a loaded state continued differently");
+    assert_eq!(outputs(&a), outputs(&c), "a copied state continued differently");
+    assert!(a.get_integer(IntegerVar::Output(Wheel::L1, IntegerOutput::Passages).vr()).unwrap() > 10);
+
+    // Garbage: every truncation is refused; corrupted bytes load or are refused.
+    for n in (0..bytes.len()).step_by(97).chain([bytes.len() - 1]) {
+        assert!(Model::deserialize(Arc::clone(&setup), &bytes[..n]).is_err(), "{n} of {} bytes loaded", bytes.len());
+    }
+    let mut rng = 0x9e37_79b9_7f4a_7c15_u64;
+    for _ in 0..60 {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        let mut bad = bytes.clone();
+        let i = (rng % bad.len() as u64) as usize;
+        bad[i] ^= (rng >> 32) as u8 | 1;
+        let _ = Model::deserialize(Arc::clone(&setup), &bad);
+    }
+    let mut other = bytes.clone();
+    other[20] ^= 1; // inside the GUID
+    assert!(Model::deserialize(setup, &other).unwrap_err().contains("state"), "another FMU's state loaded");
 }
