@@ -54,7 +54,7 @@ enum Command {
     /// Fuzzy engine tools (.fis / .fll).
     #[command(subcommand)]
     Fuzzy(itire::estimator::cli::FuzzyCommand),
-    /// Write an FMI 2.0 co-simulation FMU of a vehicle's four intelligent tires (docs/fmu.md).
+    /// Write an FMI 2.0 (or, with --fmi 3, FMI 3.0) co-simulation FMU of a vehicle's four intelligent tires (docs/fmu.md).
     Fmu(itire::fmu::package::FmuArgs),
     /// Speed benchmarks (ratios against a baseline measured in the same process).
     Bench(itire::bench::BenchArgs),

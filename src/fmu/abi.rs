@@ -159,7 +159,13 @@ pub(super) unsafe fn with_instance(
 }
 
 /// The array `p[..n]`, or an error naming the argument when it is null.
-pub(super) unsafe fn slice<'a, T>(inst: &Instance, what: &str, arg: &str, p: *const T, n: usize) -> Option<&'a [T]> {
+pub(super) unsafe fn slice<'a, T>(
+    inst: &Instance,
+    what: &str,
+    arg: &str,
+    p: *const T,
+    n: usize,
+) -> Option<&'a [T]> {
     if n == 0 {
         return Some(&[]);
     }
@@ -522,7 +528,10 @@ impl Instance {
         if handle != 0 {
             match self.states.get_mut(&handle) {
                 Some(m) => **m = model,
-                None => return self.report(what, Err(format!("FMUstate {handle:#x} is not a state of this instance"))),
+                None => {
+                    return self
+                        .report(what, Err(format!("FMUstate {handle:#x} is not a state of this instance")));
+                }
             }
             return fmi2OK;
         }
@@ -534,10 +543,9 @@ impl Instance {
     }
 
     pub(super) fn state(&self, what: &str, state: fmi2FMUstate) -> Result<&Model, fmi2Status> {
-        self.states
-            .get(&(state as usize))
-            .map(|m| &**m)
-            .ok_or_else(|| self.report(what, Err(format!("FMUstate {:#x} is not a state of this instance", state as usize))))
+        self.states.get(&(state as usize)).map(|m| &**m).ok_or_else(|| {
+            self.report(what, Err(format!("FMUstate {:#x} is not a state of this instance", state as usize)))
+        })
     }
 }
 
@@ -624,7 +632,10 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
             if data.len() > size {
                 return i.report(
                     what,
-                    Err(format!("size = {size}: the state has {} bytes (fmi2SerializedFMUstateSize)", data.len())),
+                    Err(format!(
+                        "size = {size}: the state has {} bytes (fmi2SerializedFMUstateSize)",
+                        data.len()
+                    )),
                 );
             }
             let Some(out) = slice_mut(i, what, "serializedState", bytes as *mut u8, data.len()) else {

@@ -68,7 +68,13 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         let cname = CString::new(name).unwrap_or_default();
         let fail = |m: String| {
             unsafe {
-                log_to(logger, instance_environment, &cname, fmi2Error, &format!("fmi3InstantiateCoSimulation: {m}"))
+                log_to(
+                    logger,
+                    instance_environment,
+                    &cname,
+                    fmi2Error,
+                    &format!("fmi3InstantiateCoSimulation: {m}"),
+                )
             };
             std::ptr::null_mut()
         };
@@ -179,11 +185,15 @@ macro_rules! accessors3 {
             unsafe {
                 with_instance(c, what, |inst| {
                     if n_values != nvr {
-                        return inst.report(what, Err(format!("nValues = {n_values}, expected {nvr} (all scalars)")));
+                        return inst.report(
+                            what,
+                            Err(format!("nValues = {n_values}, expected {nvr} (all scalars)")),
+                        );
                     }
-                    let (Some(vrs), Some(values)) =
-                        (slice(inst, what, "valueReferences", vr, nvr), slice_mut(inst, what, "values", value, nvr))
-                    else {
+                    let (Some(vrs), Some(values)) = (
+                        slice(inst, what, "valueReferences", vr, nvr),
+                        slice_mut(inst, what, "values", value, nvr),
+                    ) else {
                         return fmi2Error;
                     };
                     for (&$vr, out) in vrs.iter().zip(values.iter_mut()) {
@@ -210,11 +220,15 @@ macro_rules! accessors3 {
             unsafe {
                 with_instance(c, what, |inst| {
                     if n_values != nvr {
-                        return inst.report(what, Err(format!("nValues = {n_values}, expected {nvr} (all scalars)")));
+                        return inst.report(
+                            what,
+                            Err(format!("nValues = {n_values}, expected {nvr} (all scalars)")),
+                        );
                     }
-                    let (Some(vrs), Some(values)) =
-                        (slice(inst, what, "valueReferences", vr, nvr), slice(inst, what, "values", value, nvr))
-                    else {
+                    let (Some(vrs), Some(values)) = (
+                        slice(inst, what, "valueReferences", vr, nvr),
+                        slice(inst, what, "values", value, nvr),
+                    ) else {
                         return fmi2Error;
                     };
                     for (&$vrs, &$v) in vrs.iter().zip(values) {
@@ -235,7 +249,11 @@ accessors3!(
     fmi3SetFloat64,
     f64,
     |m, vr| if vr == TIME_VR { Ok(m.last_successful_time()) } else { m.get_real(vr) },
-    |m, vr, v| if vr == TIME_VR { Err("time is the independent variable: not settable".to_string()) } else { m.set_real(vr, v) }
+    |m, vr, v| if vr == TIME_VR {
+        Err("time is the independent variable: not settable".to_string())
+    } else {
+        m.set_real(vr, v)
+    }
 );
 accessors3!(fmi3GetInt32, fmi3SetInt32, i32, |m, vr| m.get_integer(vr), |m, vr, v| m.set_integer(vr, v));
 accessors3!(
@@ -255,7 +273,9 @@ pub unsafe extern "C" fn fmi3GetString(
     n_values: usize,
 ) -> fmi3Status {
     if n_values != nvr {
-        return unsafe { refuse(c, "fmi3GetString", &format!("nValues = {n_values}, expected {nvr} (all scalars)")) };
+        return unsafe {
+            refuse(c, "fmi3GetString", &format!("nValues = {n_values}, expected {nvr} (all scalars)"))
+        };
     }
     unsafe { abi::fmi2GetString(c, vr, nvr, value) }
 }
@@ -269,7 +289,9 @@ pub unsafe extern "C" fn fmi3SetString(
     n_values: usize,
 ) -> fmi3Status {
     if n_values != nvr {
-        return unsafe { refuse(c, "fmi3SetString", &format!("nValues = {n_values}, expected {nvr} (all scalars)")) };
+        return unsafe {
+            refuse(c, "fmi3SetString", &format!("nValues = {n_values}, expected {nvr} (all scalars)"))
+        };
     }
     unsafe { abi::fmi2SetString(c, vr, nvr, value) }
 }

@@ -1,4 +1,4 @@
-//! The intelligent tire as an FMI 2.0 co-simulation FMU (`itire fmu`,
+//! The intelligent tire as an FMI 2.0 / 3.0 co-simulation FMU (`itire fmu`,
 //! docs/fmu.md): the four wheels' [`crate::node::TireNode`]s behind the FMI
 //! C API, for any host simulator. The same node the in-loop master drives;
 //! this module only adapts inputs, parameters and outputs.
@@ -6,6 +6,7 @@
 //! - [`vars`]: the variable table (names, value references, units, starts);
 //! - [`model`]: one instance in plain Rust (state machine, step semantics);
 //! - [`abi`]: the exported `fmi2*` functions (`libitire.so`);
+//! - [`abi3`]: the exported `fmi3*` functions, over the same model;
 //! - [`package`]: `modelDescription.xml`, `resources/` and the zip.
 
 pub mod abi;

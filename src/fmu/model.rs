@@ -193,7 +193,9 @@ impl Grid {
     /// The grid index of the point `t`, within the tolerance.
     fn index_of(&self, t: f64) -> Result<u64, String> {
         let k = ((t - self.start) / self.step).round();
-        if !(k >= 0.0 && k < 1e15 && (t - (self.start + k * self.step)).abs() <= GRID_TOLERANCE * self.step) {
+        if !((0.0..1e15).contains(&k)
+            && (t - (self.start + k * self.step)).abs() <= GRID_TOLERANCE * self.step)
+        {
             return Err(format!(
                 "currentCommunicationPoint = {t} s is off the communication grid {} + k*{} s (by more than {GRID_TOLERANCE} of a grid step)",
                 self.start, self.step
@@ -301,8 +303,9 @@ impl Model {
         let mut nodes = Vec::with_capacity(4);
         for w in Wheel::ALL {
             let estimator = cascades.as_ref().map(|c| WheelEstimator::new(Arc::clone(&c[Setup::axle(w)]), w));
-            let node = TireNode::new(&sensor, s.geometry[Setup::axle(w)], w, self.params.seed as u64, estimator)
-                .map_err(|e| e.to_string())?;
+            let node =
+                TireNode::new(&sensor, s.geometry[Setup::axle(w)], w, self.params.seed as u64, estimator)
+                    .map_err(|e| e.to_string())?;
             nodes.push(node);
         }
         self.nodes = nodes;
@@ -596,7 +599,9 @@ impl Model {
         }
         let mut grid = match self.grid {
             Some(g) => g,
-            None => Grid { start: t, step: if self.params.grid > 0.0 { self.params.grid } else { h }, next: 0 },
+            None => {
+                Grid { start: t, step: if self.params.grid > 0.0 { self.params.grid } else { h }, next: 0 }
+            }
         };
         let k = grid.index_of(t)?;
         if k != grid.next {
@@ -722,7 +727,10 @@ impl Model {
         m.set_boolean(BooleanVar::SpinAngleInput.vr(), spin)?;
         m.set_string(StringVar::SensorPreset.vr(), &preset)?;
         m.set_real(RealVar::Grid.vr(), grid)?;
-        m.set_integer(IntegerVar::FaultSeed.vr(), i32::try_from(fault_seed).map_err(|_| "faults.seed out of range")?)?;
+        m.set_integer(
+            IntegerVar::FaultSeed.vr(),
+            i32::try_from(fault_seed).map_err(|_| "faults.seed out of range")?,
+        )?;
         for (f, v) in FaultRate::ALL.into_iter().zip(rates) {
             m.set_real(RealVar::Fault(f).vr(), v)?;
         }
@@ -772,7 +780,12 @@ struct Reader<'a> {
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
-            format!("serialized state: truncated ({} bytes, wanted {} more at {})", self.bytes.len(), n, self.at)
+            format!(
+                "serialized state: truncated ({} bytes, wanted {} more at {})",
+                self.bytes.len(),
+                n,
+                self.at
+            )
         })?;
         let s = &self.bytes[self.at..end];
         self.at = end;
@@ -788,7 +801,8 @@ impl<'a> Reader<'a> {
     }
     fn string(&mut self) -> Result<String, String> {
         let n = u32::from_le_bytes(self.array()?) as usize;
-        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "serialized state: a string is not UTF-8".into())
+        String::from_utf8(self.take(n)?.to_vec())
+            .map_err(|_| "serialized state: a string is not UTF-8".into())
     }
     fn inputs(&mut self) -> Result<[[f64; Input::ALL.len()]; 4], String> {
         let mut u = [[0.0; Input::ALL.len()]; 4];

@@ -236,7 +236,8 @@ pub enum FaultRate {
 }
 
 impl FaultRate {
-    pub const ALL: [FaultRate; 4] = [FaultRate::Dropout, FaultRate::Spike, FaultRate::Saturation, FaultRate::Stuck];
+    pub const ALL: [FaultRate; 4] =
+        [FaultRate::Dropout, FaultRate::Spike, FaultRate::Saturation, FaultRate::Stuck];
     /// The field of `[sensor.faults]` (and the parameter's name after `faults.`).
     pub fn field(self) -> &'static str {
         match self {

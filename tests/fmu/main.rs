@@ -234,7 +234,12 @@ fn fmpy_validates_and_reproduces_the_run() {
     for (name, f, extra) in same {
         let out = dir.join(format!("{name}.csv"));
         let output = if name.ends_with("simulate") {
-            Command::new(&python).arg(script("simulate.py")).arg(f).arg(run.join("timeseries.csv")).arg(&out).output()
+            Command::new(&python)
+                .arg(script("simulate.py"))
+                .arg(f)
+                .arg(run.join("timeseries.csv"))
+                .arg(&out)
+                .output()
         } else {
             drive(&python, f, &run, &out, 1, extra).output()
         };
@@ -263,7 +268,8 @@ fn fmpy_validates_and_reproduces_the_run() {
     }
     // Injected gauge faults show in the estimates' quality (bit 1: a fault
     // seen); the run without faults has none.
-    let fault_bit = |rows: &[Vec<String>]| rows.iter().filter(|r| r[7].parse::<u32>().unwrap() & 1 != 0).count();
+    let fault_bit =
+        |rows: &[Vec<String>]| rows.iter().filter(|r| r[7].parse::<u32>().unwrap() & 1 != 0).count();
     assert_eq!(fault_bit(&reference), 0, "the fault-free run flagged a fault");
     let faulty = estimates_of("faults");
     assert!(fault_bit(&faulty) > 0, "2 faults/s per gauge: no estimate flagged a fault");
@@ -395,8 +401,14 @@ fn serialized_states_continue_bit_for_bit_and_refuse_garbage() {
     let outputs = |m: &Model| -> Vec<u64> {
         let mut v = Vec::new();
         for w in Wheel::ALL {
-            v.extend(RealOutput::all().into_iter().map(|o| m.get_real(RealVar::Output(w, o).vr()).unwrap().to_bits()));
-            v.extend(IntegerOutput::ALL.map(|o| m.get_integer(IntegerVar::Output(w, o).vr()).unwrap() as u64));
+            v.extend(
+                RealOutput::all()
+                    .into_iter()
+                    .map(|o| m.get_real(RealVar::Output(w, o).vr()).unwrap().to_bits()),
+            );
+            v.extend(
+                IntegerOutput::ALL.map(|o| m.get_integer(IntegerVar::Output(w, o).vr()).unwrap() as u64),
+            );
         }
         v
     };
@@ -417,8 +429,12 @@ fn serialized_states_continue_bit_for_bit_and_refuse_garbage() {
     assert!(a.get_integer(IntegerVar::Output(Wheel::L1, IntegerOutput::Passages).vr()).unwrap() > 10);
 
     // Garbage: every truncation is refused; corrupted bytes load or are refused.
-    for n in (0..bytes.len()).step_by(97).chain([bytes.len() - 1]) {
-        assert!(Model::deserialize(Arc::clone(&setup), &bytes[..n]).is_err(), "{n} of {} bytes loaded", bytes.len());
+    for n in (0..bytes.len()).step_by(bytes.len() / 150).chain([bytes.len() - 1]) {
+        assert!(
+            Model::deserialize(Arc::clone(&setup), &bytes[..n]).is_err(),
+            "{n} of {} bytes loaded",
+            bytes.len()
+        );
     }
     let mut rng = 0x9e37_79b9_7f4a_7c15_u64;
     for _ in 0..60 {
@@ -432,5 +448,8 @@ fn serialized_states_continue_bit_for_bit_and_refuse_garbage() {
     }
     let mut other = bytes.clone();
     other[20] ^= 1; // inside the GUID
-    assert!(Model::deserialize(setup, &other).unwrap_err().contains("state"), "another FMU's state loaded");
+    match Model::deserialize(setup, &other) {
+        Ok(_) => panic!("another FMU's state loaded"),
+        Err(e) => assert!(e.contains("not of this one"), "{e}"),
+    }
 }
