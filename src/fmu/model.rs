@@ -214,6 +214,31 @@ struct StepCall {
     inputs: [[f64; Input::ALL.len()]; 4],
 }
 
+/// The step calls since initialization, in sealed chunks shared between
+/// copies: copying an instance (fmi2GetFMUstate) copies at most one chunk's
+/// calls, not the whole history.
+#[derive(Debug, Clone, Default)]
+struct CallLog {
+    sealed: Vec<Arc<Vec<StepCall>>>,
+    tail: Vec<StepCall>,
+}
+
+impl CallLog {
+    const CHUNK: usize = 256;
+    fn push(&mut self, c: StepCall) {
+        self.tail.push(c);
+        if self.tail.len() == Self::CHUNK {
+            self.sealed.push(Arc::new(std::mem::take(&mut self.tail)));
+        }
+    }
+    fn len(&self) -> usize {
+        self.sealed.len() * Self::CHUNK + self.tail.len()
+    }
+    fn iter(&self) -> impl Iterator<Item = &StepCall> {
+        self.sealed.iter().flat_map(|c| c.iter()).chain(self.tail.iter())
+    }
+}
+
 #[derive(Clone)]
 pub struct Model {
     setup: Arc<Setup>,
@@ -233,7 +258,7 @@ pub struct Model {
     /// Per wheel: airborne, rolling backwards at the last step (logged when it starts).
     conditions: [[bool; 2]; 4],
     /// Every successful step since initialization (fmi2SerializeFMUstate).
-    calls: Vec<StepCall>,
+    calls: CallLog,
 }
 
 impl Model {
@@ -257,7 +282,7 @@ impl Model {
             step_end: 0.0,
             features: [[0.0; Feature::COUNT]; 4],
             conditions: [[false; 2]; 4],
-            calls: Vec::new(),
+            calls: CallLog::default(),
             setup,
         }
     }
@@ -689,7 +714,7 @@ impl Model {
         };
         put_inputs(&mut b, &self.inputs);
         b.extend_from_slice(&(self.calls.len() as u64).to_le_bytes());
-        for c in &self.calls {
+        for c in self.calls.iter() {
             b.extend_from_slice(&c.t.to_le_bytes());
             b.extend_from_slice(&c.h.to_le_bytes());
             put_inputs(&mut b, &c.inputs);
