@@ -5,9 +5,17 @@
 //! later call but fmi2FreeInstance returns fmi2Error), it never unwinds into
 //! the host. Null pointers are refused with fmi2Error.
 //!
-//! Not supported, each with fmi2Error and a logger message: FMU state
-//! get/set/serialization, directional derivatives, input/output derivatives,
-//! asynchronous steps (fmi2CancelStep, fmi2Pending).
+//! Statuses: fmi2OK for every successful call, with a logger message (at
+//! fmi2OK) when a recoverable state of the car starts (a wheel airborne,
+//! rolling backwards); fmi2Error for what the host must act on (non-finite
+//! inputs, a communication point off the grid, a call out of order).
+//!
+//! FMU states (fmi2GetFMUstate and the rest) are copies of the instance,
+//! kept by the instance: a handle it did not hand out is refused.
+//!
+//! Not supported, each with fmi2Error and a logger message: directional
+//! derivatives, input/output derivatives, asynchronous steps
+//! (fmi2CancelStep, fmi2Pending).
 
 #![allow(non_snake_case, non_camel_case_types, non_upper_case_globals, clippy::missing_safety_doc)]
 
@@ -49,50 +57,69 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
-/// What fmi2Instantiate hands out as the fmi2Component.
-struct Instance {
-    name: CString,
-    logger: fmi2CallbackLogger,
-    environment: fmi2ComponentEnvironment,
-    model: Model,
+/// The FMI 3.0 logger (`fmi3LogMessageCallback`).
+pub type fmi3LogMessageCallback =
+    Option<unsafe extern "C" fn(*mut c_void, c_int, *const c_char, *const c_char)>;
+
+/// The host's logger, of the FMI version the instance was made by.
+#[derive(Clone, Copy)]
+pub(super) enum Logger {
+    Fmi2(fmi2CallbackLogger),
+    Fmi3(fmi3LogMessageCallback),
+}
+
+/// What fmi2Instantiate (or fmi3InstantiateCoSimulation) hands out as the
+/// instance.
+pub(super) struct Instance {
+    pub(super) name: CString,
+    pub(super) logger: Logger,
+    pub(super) environment: fmi2ComponentEnvironment,
+    pub(super) model: Model,
     /// The strings fmi2GetString returned (valid until the next call).
-    strings: Vec<CString>,
+    pub(super) strings: Vec<CString>,
     /// A panic happened inside a call: the model may be inconsistent.
-    poisoned: bool,
+    pub(super) poisoned: bool,
+    /// The FMU states handed out, by handle (the address of the boxed copy).
+    pub(super) states: std::collections::HashMap<usize, Box<Model>>,
 }
 
 /// Sends `message` to the host's logger (as `%s`, so a `%` in it is text).
-unsafe fn log_to(
-    logger: fmi2CallbackLogger,
+pub(super) unsafe fn log_to(
+    logger: Logger,
     env: fmi2ComponentEnvironment,
     name: &CStr,
     status: fmi2Status,
     message: &str,
 ) {
-    let Some(logger) = logger else { return };
     let category: &CStr = match status {
         fmi2OK => c"logStatusOK",
         fmi2Warning => c"logStatusWarning",
         _ => c"logStatusError",
     };
     let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
-    unsafe { logger(env, name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), text.as_ptr()) };
+    match logger {
+        Logger::Fmi2(Some(logger)) => unsafe {
+            logger(env, name.as_ptr(), status, category.as_ptr(), c"%s".as_ptr(), text.as_ptr())
+        },
+        Logger::Fmi3(Some(logger)) => unsafe { logger(env, status, category.as_ptr(), text.as_ptr()) },
+        _ => {}
+    }
 }
 
 impl Instance {
-    fn log(&self, status: fmi2Status, message: &str) {
+    pub(super) fn log(&self, status: fmi2Status, message: &str) {
         unsafe { log_to(self.logger, self.environment, &self.name, status, message) };
     }
 
-    /// Logs an outcome and turns it into a status.
-    fn report(&self, what: &str, outcome: Outcome) -> fmi2Status {
+    /// Logs an outcome and turns it into a status: its messages are states
+    /// of the car (logged, fmi2OK), its error fmi2Error.
+    pub(super) fn report(&self, what: &str, outcome: Outcome) -> fmi2Status {
         match outcome {
-            Ok(warnings) if warnings.is_empty() => fmi2OK,
-            Ok(warnings) => {
-                for w in &warnings {
-                    self.log(fmi2Warning, &format!("{what}: {w}"));
+            Ok(messages) => {
+                for m in &messages {
+                    self.log(fmi2OK, &format!("{what}: {m}"));
                 }
-                fmi2Warning
+                fmi2OK
             }
             Err(e) => {
                 self.log(fmi2Error, &format!("{what}: {e}"));
@@ -103,7 +130,7 @@ impl Instance {
 }
 
 /// Runs `f` on the instance behind `c`, catching panics.
-unsafe fn with_instance(
+pub(super) unsafe fn with_instance(
     c: fmi2Component,
     what: &str,
     f: impl FnOnce(&mut Instance) -> fmi2Status,
@@ -132,7 +159,13 @@ unsafe fn with_instance(
 }
 
 /// The array `p[..n]`, or an error naming the argument when it is null.
-unsafe fn slice<'a, T>(inst: &Instance, what: &str, arg: &str, p: *const T, n: usize) -> Option<&'a [T]> {
+pub(super) unsafe fn slice<'a, T>(
+    inst: &Instance,
+    what: &str,
+    arg: &str,
+    p: *const T,
+    n: usize,
+) -> Option<&'a [T]> {
     if n == 0 {
         return Some(&[]);
     }
@@ -143,7 +176,7 @@ unsafe fn slice<'a, T>(inst: &Instance, what: &str, arg: &str, p: *const T, n: u
     Some(unsafe { std::slice::from_raw_parts(p, n) })
 }
 
-unsafe fn slice_mut<'a, T>(
+pub(super) unsafe fn slice_mut<'a, T>(
     inst: &Instance,
     what: &str,
     arg: &str,
@@ -191,7 +224,7 @@ pub fn path_from_uri(uri: &str) -> Option<std::path::PathBuf> {
     Some(std::path::PathBuf::from(std::ffi::OsString::from_vec(out)))
 }
 
-unsafe fn text<'a>(s: fmi2String) -> Option<&'a str> {
+pub(super) unsafe fn text<'a>(s: fmi2String) -> Option<&'a str> {
     if s.is_null() { None } else { unsafe { CStr::from_ptr(s) }.to_str().ok() }
 }
 
@@ -236,7 +269,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let name = unsafe { text(instance_name) }.unwrap_or("itire");
         let cname = CString::new(name).unwrap_or_default();
         let fail = |m: String| {
-            unsafe { log_to(logger, env, &cname, fmi2Error, &format!("fmi2Instantiate: {m}")) };
+            unsafe { log_to(Logger::Fmi2(logger), env, &cname, fmi2Error, &format!("fmi2Instantiate: {m}")) };
             std::ptr::null_mut()
         };
         if fmu_type != FMI2_CO_SIMULATION {
@@ -263,11 +296,12 @@ pub unsafe extern "C" fn fmi2Instantiate(
         }
         let inst = Box::new(Instance {
             name: cname.clone(),
-            logger,
+            logger: Logger::Fmi2(logger),
             environment: env,
             model: Model::new(Arc::new(setup)),
             strings: Vec::new(),
             poisoned: false,
+            states: std::collections::HashMap::new(),
         });
         Box::into_raw(inst) as fmi2Component
     });
@@ -484,45 +518,154 @@ unsafe fn unsupported(c: fmi2Component, what: &str, why: &str) -> fmi2Status {
     }
 }
 
-const NO_STATE: &str = "canGetAndSetFMUstate = false: re-run from the start, or fmi2Reset";
+impl Instance {
+    /// Stores `model` as the state `*state` (a new one when `*state` is null).
+    pub(super) fn put_state(&mut self, what: &str, state: *mut fmi2FMUstate, model: Model) -> fmi2Status {
+        if state.is_null() {
+            return self.report(what, Err("FMUstate is a null pointer".into()));
+        }
+        let handle = unsafe { *state } as usize;
+        if handle != 0 {
+            match self.states.get_mut(&handle) {
+                Some(m) => **m = model,
+                None => {
+                    return self
+                        .report(what, Err(format!("FMUstate {handle:#x} is not a state of this instance")));
+                }
+            }
+            return fmi2OK;
+        }
+        let boxed = Box::new(model);
+        let handle = &*boxed as *const Model as usize;
+        self.states.insert(handle, boxed);
+        unsafe { *state = handle as fmi2FMUstate };
+        fmi2OK
+    }
+
+    pub(super) fn state(&self, what: &str, state: fmi2FMUstate) -> Result<&Model, fmi2Status> {
+        self.states.get(&(state as usize)).map(|m| &**m).ok_or_else(|| {
+            self.report(what, Err(format!("FMUstate {:#x} is not a state of this instance", state as usize)))
+        })
+    }
+}
 
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, _state: *mut fmi2FMUstate) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2GetFMUstate", NO_STATE) }
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance(c, "fmi2GetFMUstate", |i| {
+            let copy = i.model.clone();
+            i.put_state("fmi2GetFMUstate", state, copy)
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _state: fmi2FMUstate) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2SetFMUstate", NO_STATE) }
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance(c, "fmi2SetFMUstate", |i| match i.state("fmi2SetFMUstate", state) {
+            Ok(m) => {
+                i.model = m.clone();
+                fmi2OK
+            }
+            Err(status) => status,
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, _state: *mut fmi2FMUstate) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2FreeFMUstate", NO_STATE) }
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with_instance(c, "fmi2FreeFMUstate", |i| {
+            if state.is_null() || (*state).is_null() {
+                // The standard: a null state is ignored.
+                return fmi2OK;
+            }
+            if i.states.remove(&(*state as usize)).is_none() {
+                return i.report(
+                    "fmi2FreeFMUstate",
+                    Err(format!("FMUstate {:#x} is not a state of this instance", *state as usize)),
+                );
+            }
+            *state = std::ptr::null_mut();
+            fmi2OK
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     c: fmi2Component,
-    _state: fmi2FMUstate,
-    _size: *mut usize,
+    state: fmi2FMUstate,
+    size: *mut usize,
 ) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2SerializedFMUstateSize", NO_STATE) }
+    let what = "fmi2SerializedFMUstateSize";
+    unsafe {
+        with_instance(c, what, |i| {
+            if size.is_null() {
+                return i.report(what, Err("size is a null pointer".into()));
+            }
+            match i.state(what, state) {
+                Ok(m) => {
+                    *size = m.serialize().len();
+                    fmi2OK
+                }
+                Err(status) => status,
+            }
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: fmi2Component,
-    _state: fmi2FMUstate,
-    _bytes: *mut fmi2Byte,
-    _size: usize,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
 ) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2SerializeFMUstate", NO_STATE) }
+    let what = "fmi2SerializeFMUstate";
+    unsafe {
+        with_instance(c, what, |i| {
+            let data = match i.state(what, state) {
+                Ok(m) => m.serialize(),
+                Err(status) => return status,
+            };
+            if data.len() > size {
+                return i.report(
+                    what,
+                    Err(format!(
+                        "size = {size}: the state has {} bytes (fmi2SerializedFMUstateSize)",
+                        data.len()
+                    )),
+                );
+            }
+            let Some(out) = slice_mut(i, what, "serializedState", bytes as *mut u8, data.len()) else {
+                return fmi2Error;
+            };
+            out.copy_from_slice(&data);
+            fmi2OK
+        })
+    }
 }
+
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
-    _bytes: *const fmi2Byte,
-    _size: usize,
-    _state: *mut fmi2FMUstate,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    unsafe { unsupported(c, "fmi2DeSerializeFMUstate", NO_STATE) }
+    let what = "fmi2DeSerializeFMUstate";
+    unsafe {
+        with_instance(c, what, |i| {
+            let Some(data) = slice(i, what, "serializedState", bytes as *const u8, size) else {
+                return fmi2Error;
+            };
+            match Model::deserialize(i.model.setup(), data) {
+                Ok(m) => i.put_state(what, state, m),
+                Err(e) => i.report(what, Err(e)),
+            }
+        })
+    }
 }
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
