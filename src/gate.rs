@@ -9,6 +9,7 @@
 //! road_friction = 0.5         # optional: refuse a sweep without `--friction 0.5`
 //! swd_amplitude = 9.0         # optional: refuse a sweep without `--swd-amplitude 9`
 //! fy_beats_pacejka = false    # optional: also require fuzzy Fy < Pacejka Fy per cell
+//! percentile = 90             # optional: a campaign gate, on each cell's P90 over the draws
 //!
 //! [[limit]]                   # no speed, no wheel: every cell
 //! fx = 0.419
@@ -51,6 +52,7 @@ struct GateToml {
     swd_amplitude: Option<f64>,
     #[serde(default)]
     fy_beats_pacejka: bool,
+    percentile: Option<Spanned<f64>>,
     #[serde(default)]
     limit: Vec<LimitToml>,
 }
@@ -126,6 +128,9 @@ pub struct Gate {
     /// The sweep's `--swd-amplitude` the limits are for (None: any).
     pub swd_amplitude: Option<f64>,
     pub fy_beats_pacejka: bool,
+    /// A campaign gate: the limits bound this percentile (0–100) of each cell over
+    /// the campaign's draws (`itire campaign --gate`); a sweep refuses it.
+    pub percentile: Option<f64>,
     pub limits: Vec<Limit>,
 }
 
@@ -146,6 +151,7 @@ impl Gate {
             road_friction: None,
             swd_amplitude: None,
             fy_beats_pacejka: true,
+            percentile: None,
             limits: vec![Limit {
                 speed_kmh: None,
                 wheel: None,
@@ -215,6 +221,20 @@ impl Gate {
                     ));
                 }
             }),
+        };
+        let percentile = match &raw.percentile {
+            None => None,
+            Some(p) => {
+                let x = *p.get_ref();
+                if !(x > 0.0 && x <= 100.0) {
+                    return Err(at(
+                        p.span().start,
+                        "percentile",
+                        format!("expected a percentile in (0, 100], found {}", crate::error::num(x)),
+                    ));
+                }
+                Some(x)
+            }
         };
         let mut limits = Vec::new();
         for l in &raw.limit {
@@ -314,6 +334,7 @@ impl Gate {
             road_friction: raw.road_friction,
             swd_amplitude: raw.swd_amplitude,
             fy_beats_pacejka: raw.fy_beats_pacejka,
+            percentile,
             limits,
         })
     }
@@ -339,6 +360,20 @@ impl Gate {
     /// Every gate on `report`'s Table 1 (and its grip table). Refuses (exit 2) a report of
     /// another sensor preset or protocol than the file names.
     pub fn check(&self, report: &SweepReport) -> Result<Vec<GateResult>> {
+        if let Some(p) = self.percentile {
+            return Err(Error::usage(format!(
+                "the gate {} bounds the P{} of each cell over a campaign's draws: give it to `itire campaign --gate`, \
+                 a sweep is one draw",
+                self.source,
+                crate::error::num(p)
+            )));
+        }
+        self.check_cells(report)
+    }
+
+    /// [`Self::check`] of the cells of `report` whatever they are (a campaign's
+    /// percentile tables, [`crate::campaign::check_gate`]).
+    pub(crate) fn check_cells(&self, report: &SweepReport) -> Result<Vec<GateResult>> {
         if let Some(p) = &self.sensor_preset
             && *p != report.sensor_preset
         {

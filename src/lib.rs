@@ -24,6 +24,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod campaign;
 pub mod cosim;
 pub mod error;
 pub mod estimator;

@@ -5,6 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use itire::error::{Error, Result, write_atomic};
 use itire::gate::Gate;
 use itire::scenario::{Protocol, Scenario, default_vehicle_path, maneuver_path};
+use itire::campaign::{self, CampaignFile, CampaignSpec};
 use itire::sweep::{self, SweepSpec};
 use std::path::PathBuf;
 
@@ -35,8 +36,11 @@ struct Cli {
 enum Command {
     /// Run the seed's validation sweep (DLC, LC, SWD × 30, 50, 80 km/h) and print Tables 1 and 3.
     Sweep(SweepArgs),
-    /// Join the JSON parts of a sharded sweep (`sweep --shard i/n --json`).
+    /// Join the JSON parts of a sharded sweep or campaign (`sweep|campaign --shard i/n --json`).
     Merge(MergeArgs),
+    /// Run a campaign file: Table 1 as a band over run seeds, sensor-unit draws and roads
+    /// (campaigns/table1-bands.toml; docs/campaigns.md).
+    Campaign(CampaignArgs),
     /// Run one scenario headless.
     Run(RunArgs),
     /// Replay a per-wheel tire-state time series (another simulator's run, or `run --out`'s
@@ -133,14 +137,61 @@ struct RouteArgs {
 
 #[derive(Debug, Args)]
 struct MergeArgs {
-    /// JSON parts written by `itire sweep --shard i/n --json`.
+    /// JSON parts written by `itire sweep --shard i/n --json` (or `itire campaign --shard i/n --json`).
     parts: Vec<PathBuf>,
     /// Print the merged report as one JSON object instead of Markdown.
     #[arg(long)]
     json: bool,
-    /// Exit with code 1 when an accuracy gate fails (as `sweep --gate`).
+    /// Exit with code 1 when an accuracy gate fails (as `sweep --gate`, or `campaign --gate` for
+    /// campaign parts).
     #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "FILE.toml|seed")]
     gate: Option<String>,
+    /// Campaign parts only: write the merged results into this folder (as `campaign --out`).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Campaign parts only: fill the bands' regions of this Markdown file (as `campaign --markdown-into`).
+    #[arg(long = "markdown-into", value_name = "FILE")]
+    markdown_into: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct CampaignArgs {
+    /// Campaign file (TOML: maneuvers, speeds, roads, sensor preset, run seeds, sensor-unit
+    /// draws; docs/campaigns.md).
+    file: PathBuf,
+    /// Print the report (bands, draws and runs) as one JSON object instead of Markdown.
+    #[arg(long)]
+    json: bool,
+    /// Run only the i-th of n slices of the campaign's runs, e.g. `--shard 2/9`; `itire merge`
+    /// joins the parts' JSON into the one-process report, byte for byte.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Write the results into this folder: campaign.json (the report), runs.csv (one row per
+    /// run × wheel × quantity), summary.json (bands[speed][wheel][quantity] per road) and box
+    /// plots per quantity (boxplot-alpha.png, …).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Parallel runs, 1 to 256 (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Exit with code 1 when a gate on the distribution fails. Without a value: the campaign
+    /// file's `gate`; or a gate file (TOML; its `percentile` bounds that percentile of each cell
+    /// over the draws, without one the worst draw).
+    #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "FILE.toml")]
+    gate: Option<String>,
+    /// The first run seed, in place of the file's `run_seeds.base`.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// The first sensor-unit draw (`variation.seed`), in place of the file's `unit_draws.base`.
+    #[arg(long = "unit-seed")]
+    unit_seed: Option<u64>,
+    /// Replace the generated regions `<!-- itire:PRESET.table1-bands begin/end -->` of this
+    /// Markdown file with the campaign's bands (other roads: PRESET.table1-bands-ROAD).
+    #[arg(long = "markdown-into", value_name = "FILE")]
+    markdown_into: Option<PathBuf>,
+    /// No progress on standard error (runs done / total, ETA).
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -320,8 +371,20 @@ fn apply_gate(given: &Option<Gate>, report: &sweep::SweepReport) -> Result<()> {
 
 fn cmd_merge(a: &MergeArgs) -> Result<()> {
     let mut parts = Vec::new();
+    let mut texts = Vec::new();
     for p in &a.parts {
-        let text = itire::error::read_input(p)?;
+        texts.push(itire::error::read_input(p)?);
+    }
+    if texts.first().is_some_and(|t| campaign::is_campaign_json(t)) {
+        return merge_campaign(a, &texts);
+    }
+    if a.out.is_some() || a.markdown_into.is_some() {
+        return Err(Error::usage("--out and --markdown-into of `merge` are for campaign parts"));
+    }
+    for (p, text) in a.parts.iter().zip(texts) {
+        if campaign::is_campaign_json(&text) {
+            return Err(itire::InputError::new(p, "a campaign part among sweep parts").into());
+        }
         let part = sweep::parse_part(&text).map_err(|e| {
             itire::InputError::new(p, format!("not a sweep JSON part: {e}")).at_line(e.line())
         })?;
@@ -341,6 +404,131 @@ fn cmd_merge(a: &MergeArgs) -> Result<()> {
         Some(arg) => apply_gate(&gate_before(Some(arg))?, &report),
         None => Ok(()),
     }
+}
+
+fn merge_campaign(a: &MergeArgs, texts: &[String]) -> Result<()> {
+    let mut parts = Vec::new();
+    for (p, text) in a.parts.iter().zip(texts) {
+        if !campaign::is_campaign_json(text) {
+            return Err(itire::InputError::new(p, "a sweep part among campaign parts").into());
+        }
+        let part = campaign::parse_part(text).map_err(|e| {
+            itire::InputError::new(p, format!("not a campaign JSON part: {e}")).at_line(e.line())
+        })?;
+        parts.push((p.clone(), part));
+    }
+    let merged = campaign::merge(&parts)?;
+    for w in &merged.warnings {
+        eprintln!("warning: {w}");
+    }
+    let gate = campaign_gate_before(a.gate.as_deref(), None)?;
+    let markdown = markdown_before(a.markdown_into.as_ref())?;
+    finish_campaign(&merged.report, a.json, a.out.as_deref(), markdown, gate.as_ref())
+}
+
+/// `--gate` of a campaign: a file, or (no value) the campaign file's `gate`.
+fn campaign_gate_before(arg: Option<&str>, file: Option<&CampaignFile>) -> Result<Option<Gate>> {
+    match arg {
+        None => Ok(None),
+        Some("") => match file.and_then(|f| f.gate.as_ref()) {
+            Some(path) => Gate::load(path).map(Some),
+            None => Err(Error::usage(
+                "--gate without a file: the campaign file names no `gate` (give one with --gate FILE.toml)",
+            )),
+        },
+        Some(path) => Gate::load(std::path::Path::new(path)).map(Some),
+    }
+}
+
+/// The Markdown file `--markdown-into` names and its text, its regions checked.
+fn markdown_before(path: Option<&PathBuf>) -> Result<Option<(PathBuf, String)>> {
+    match path {
+        Some(path) => {
+            let doc = itire::error::read_input(path)?;
+            itire::markdown::check_regions(path, &doc)?;
+            Ok(Some((path.clone(), doc)))
+        }
+        None => Ok(None),
+    }
+}
+
+fn cmd_campaign(a: &CampaignArgs) -> Result<()> {
+    let file = CampaignFile::load(&a.file)?;
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(sweep::MAX_JOBS)));
+    if !(1..=sweep::MAX_JOBS).contains(&jobs) {
+        return Err(Error::usage(format!("--jobs {jobs}: expected 1 ..= {} parallel runs", sweep::MAX_JOBS)));
+    }
+    let gate = campaign_gate_before(a.gate.as_deref(), Some(&file))?;
+    let markdown = markdown_before(a.markdown_into.as_ref())?;
+    if let Some(dir) = &a.out {
+        itire::error::create_dir_all(dir)?;
+    }
+    let spec = CampaignSpec {
+        file,
+        run_seed_base: a.seed,
+        unit_seed_base: a.unit_seed,
+        shard: a.shard.as_deref().map(parse_shard).transpose()?,
+    };
+    let started = std::time::Instant::now();
+    let outcome = campaign::run(&spec, jobs, a.quiet)?;
+    for w in &outcome.warnings {
+        eprintln!("warning: {w}");
+    }
+    if !a.quiet {
+        let n = outcome.report.runs.len();
+        eprintln!("{n} runs in {:.1} s on {jobs} threads", started.elapsed().as_secs_f64());
+    }
+    finish_campaign(&outcome.report, a.json, a.out.as_deref(), markdown, gate.as_ref())
+}
+
+/// Prints (and writes) a campaign's report, fills the Markdown regions, applies the gate.
+fn finish_campaign(
+    report: &campaign::CampaignReport,
+    json: bool,
+    out: Option<&std::path::Path>,
+    markdown: Option<(PathBuf, String)>,
+    gate: Option<&Gate>,
+) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).map_err(|e| Error::Other(e.to_string()))?;
+    if let Some(dir) = out {
+        let written = campaign::write_outputs(dir, report, &text)?;
+        eprintln!("wrote {} files into {}", written.len(), dir.display());
+    }
+    if let Some((path, doc)) = &markdown {
+        let regions = campaign::markdown_regions(report);
+        let filled = itire::markdown::fill_regions(path, doc, &regions)?;
+        write_atomic(path, filled.as_bytes())?;
+        let names = itire::markdown::region_names(doc);
+        let written: Vec<&str> =
+            regions.iter().map(|(n, _)| n.as_str()).filter(|n| names.iter().any(|m| m == n)).collect();
+        eprintln!("wrote {} into {}", written.join(", "), path.display());
+    }
+    if json {
+        itire::outln!("{text}")?;
+    } else {
+        itire::outln!("{}", campaign::to_markdown(report))?;
+    }
+    let Some(gate) = gate else { return Ok(()) };
+    let results = campaign::check_gate(gate, report)?;
+    let p = gate.percentile.map_or_else(|| "the worst draw".to_string(), |p| format!("P{p}"));
+    let total: usize = results.iter().map(|(_, r)| r.len()).sum();
+    let failed: Vec<String> = results
+        .iter()
+        .flat_map(|(road, r)| itire::gate::failures(r).into_iter().map(move |f| format!("road {road}: {f}")))
+        .collect();
+    eprintln!("gate {} on {p} of each cell: {} of {total} passed", gate.source, total - failed.len());
+    for f in &failed {
+        eprintln!("- FAILED {f}");
+    }
+    if total == 0 {
+        return Err(Error::usage(format!("the gate {} sets no limit on any cell of this campaign", gate.source)));
+    }
+    if !failed.is_empty() {
+        return Err(Error::Gate(format!("{} of {total} gates of {} failed", failed.len(), gate.source)));
+    }
+    Ok(())
 }
 
 fn cmd_run(a: &RunArgs) -> Result<()> {
@@ -372,6 +560,7 @@ fn main() {
     let result = match &cli.command {
         Command::Sweep(a) => cmd_sweep(a),
         Command::Merge(a) => cmd_merge(a),
+        Command::Campaign(a) => cmd_campaign(a),
         Command::Run(a) => cmd_run(a),
         Command::Replay(a) => itire::replay::run_replay(a),
         Command::Score(a) => itire::replay::score::run_score(a),

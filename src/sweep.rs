@@ -188,7 +188,7 @@ impl SweepPlan {
 
 /// FNV-1a over the vehicle file and its tire files (a missing file hashes as
 /// empty: the load that follows reports it).
-fn vehicle_digest(s: &Scenario) -> String {
+pub(crate) fn vehicle_digest(s: &Scenario) -> String {
     let tires = &s.car.vehicle.config.tires;
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for path in [
@@ -355,33 +355,9 @@ pub fn run_recorded(
         .enumerate()
         .filter(|(j, _)| spec.shard.is_none_or(|(i, n)| j % n == i - 1))
         .collect();
-    let loaded: Vec<(usize, Scenario)> = selected
-        .iter()
-        .map(|(j, (m, v))| {
-            Scenario::load(
-                &spec.vehicle,
-                &maneuver_path(m),
-                Some(*v),
-                spec.seed,
-                spec.sensor_preset.as_deref(),
-            )
-            .and_then(|s| s.with_road_friction(spec.road_friction, "--friction"))
-            .and_then(|s| {
-                let swd = s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell;
-                s.with_swd_amplitude(spec.swd_amplitude.filter(|_| swd), "--swd-amplitude")
-            })
-            .and_then(|s| s.with_protocol(spec.protocol))
-            .map(|s| (*j, s))
-        })
-        .collect::<Result<_>>()?;
+    let loaded: Vec<(usize, Scenario)> =
+        selected.iter().map(|(j, (m, v))| load_run(spec, m, *v, None).map(|s| (*j, s))).collect::<Result<_>>()?;
     let preset = loaded.first().map(|(_, s)| s.car.sensor.preset.clone()).unwrap_or_default();
-    if loaded.iter().any(|(_, s)| s.car.estimator.is_none()) {
-        return Err(InputError::new(
-            &spec.vehicle,
-            "no [estimator] section: the sweep scores estimates (`itire calibrate --in-place` makes an estimator)",
-        )
-        .into());
-    }
     let bar = if progress {
         let pb = indicatif::ProgressBar::new(loaded.len() as u64);
         pb.set_style(
@@ -399,46 +375,12 @@ pub fn run_recorded(
         .num_threads(jobs.clamp(1, loaded.len().max(1)))
         .build()
         .map_err(|e| Error::Other(format!("thread pool: {e}")))?;
-    // The SIS characterizes the vehicle, not the run: measured once per
-    // simulation settings (every run has the sweep's vehicle), by the first
-    // SWD run that needs it. A failed SIS is left to each run to report.
-    let sis: std::sync::Mutex<BTreeMap<(u64, u64), Option<f64>>> = Default::default();
+    let sis = SisCache::default();
     let results: Vec<Result<(usize, RunResult)>> = pool.install(|| {
         loaded
             .par_iter()
             .map(|(j, s)| {
-                let sis_amplitude = if s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell {
-                    let key = (s.car.settings.step.to_bits(), s.car.settings.max_duration.to_bits());
-                    let mut known = sis.lock().unwrap_or_else(|p| p.into_inner());
-                    *known.entry(key).or_insert_with(|| cosim::sis_amplitude(s).ok())
-                } else {
-                    None
-                };
-                let r = match rrd_dir {
-                    None => cosim::run(
-                        s,
-                        RunOptions { trace_every: spec.trace_every, sis_amplitude, ..Default::default() },
-                    ),
-                    Some(dir) => {
-                        let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
-                        crate::record::rerun::RerunRecorder::create(
-                            &crate::record::rerun::RerunOptions::file(path),
-                        )
-                        .and_then(|mut rec| {
-                            let r = cosim::run(
-                                s,
-                                RunOptions {
-                                    trace_every: spec.trace_every,
-                                    observer: Some(&mut rec),
-                                    sis_amplitude,
-                                    ..Default::default()
-                                },
-                            );
-                            rec.commit()?;
-                            r
-                        })
-                    }
-                };
+                let r = run_loaded(s, spec.trace_every, &sis, rrd_dir);
                 if let Some(pb) = &bar {
                     pb.inc(1);
                     pb.set_message(format!("{} {} km/h", s.maneuver.name(), s.speed_kmh));
@@ -480,6 +422,76 @@ pub fn run_recorded(
         swd_amplitude: spec.swd_amplitude,
     });
     Ok(SweepOutcome { report, traces, warnings })
+}
+
+/// Run `m` at `v` km/h of the sweep `spec`, loaded as the sweep runs it (its
+/// seed, sensor preset, road, SWD amplitude and protocol); `unit_seed` (a
+/// campaign's sensor-unit draw) replaces the sensor units' `variation.seed`.
+pub(crate) fn load_run(spec: &SweepSpec, m: &str, v: f64, unit_seed: Option<u64>) -> Result<Scenario> {
+    let mut s = Scenario::load(&spec.vehicle, &maneuver_path(m), Some(v), spec.seed, spec.sensor_preset.as_deref())
+        .and_then(|s| s.with_road_friction(spec.road_friction, "--friction"))
+        .and_then(|s| {
+            let swd = s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell;
+            s.with_swd_amplitude(spec.swd_amplitude.filter(|_| swd), "--swd-amplitude")
+        })
+        .and_then(|s| s.with_protocol(spec.protocol))?;
+    if let Some(seed) = unit_seed {
+        s.car.sensor.variation.seed = seed;
+    }
+    if s.car.estimator.is_none() {
+        return Err(InputError::new(
+            &spec.vehicle,
+            "no [estimator] section: the sweep scores estimates (`itire calibrate --in-place` makes an estimator)",
+        )
+        .into());
+    }
+    Ok(s)
+}
+
+/// The SIS amplitude characterizes the vehicle on its road, not the run: measured once per
+/// simulation settings and road friction, by the first SWD run that needs it. A failed SIS
+/// is left to each run to report.
+#[derive(Default)]
+pub(crate) struct SisCache(std::sync::Mutex<BTreeMap<(u64, u64, u64), Option<f64>>>);
+
+impl SisCache {
+    fn amplitude(&self, s: &Scenario) -> Option<f64> {
+        if s.maneuver.kind() != crate::maneuver::spec::Kind::SineWithDwell {
+            return None;
+        }
+        let key = (
+            s.car.settings.step.to_bits(),
+            s.car.settings.max_duration.to_bits(),
+            s.car.vehicle.config.road.friction_scale.to_bits(),
+        );
+        let mut known = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        *known.entry(key).or_insert_with(|| cosim::sis_amplitude(s).ok())
+    }
+}
+
+/// One loaded run of a sweep (or a campaign), with a Rerun recording in `rrd_dir`.
+pub(crate) fn run_loaded(
+    s: &Scenario,
+    trace_every: Option<usize>,
+    sis: &SisCache,
+    rrd_dir: Option<&Path>,
+) -> Result<RunResult> {
+    let sis_amplitude = sis.amplitude(s);
+    match rrd_dir {
+        None => cosim::run(s, RunOptions { trace_every, sis_amplitude, ..Default::default() }),
+        Some(dir) => {
+            let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
+            crate::record::rerun::RerunRecorder::create(&crate::record::rerun::RerunOptions::file(path))
+                .and_then(|mut rec| {
+                    let r = cosim::run(
+                        s,
+                        RunOptions { trace_every, observer: Some(&mut rec), sis_amplitude, ..Default::default() },
+                    );
+                    rec.commit()?;
+                    r
+                })
+        }
+    }
 }
 
 /// The report as Markdown: Table 1, Table 3, verdicts, gates.
@@ -716,8 +728,13 @@ fn verdict_text(summary: &serde_json::Value) -> String {
 /// every estimator manifest loads), and a merge must give the one-process
 /// report bit for bit. Errors carry the line of the part.
 pub fn parse_part(text: &str) -> serde_json::Result<SweepReport> {
+    parse_exact(text)
+}
+
+/// [`parse_part`] for any part (a sweep's, a campaign's).
+pub fn parse_exact<T: serde::de::DeserializeOwned>(text: &str) -> serde_json::Result<T> {
     // The plain parse checks the part and gives errors their line.
-    let _: SweepReport = serde_json::from_str(text)?;
+    let _: T = serde_json::from_str(text)?;
     let raw: &serde_json::value::RawValue = serde_json::from_str(text)?;
     serde_json::from_value(exact_value(raw)?)
 }
