@@ -380,7 +380,7 @@ pub fn run_recorded(
         loaded
             .par_iter()
             .map(|(j, s)| {
-                let r = run_loaded(s, spec.trace_every, &sis, rrd_dir);
+                let r = run_loaded(s, spec.trace_every, &sis, rrd_dir, None);
                 if let Some(pb) = &bar {
                     pb.inc(1);
                     pb.set_message(format!("{} {} km/h", s.maneuver.name(), s.speed_kmh));
@@ -470,15 +470,24 @@ impl SisCache {
 }
 
 /// One loaded run of a sweep (or a campaign), with a Rerun recording in `rrd_dir`.
+/// `units`: the span-check corrections of the car's units (by wheel index) in
+/// place of the estimator's own (a campaign's sensor-unit draw).
 pub(crate) fn run_loaded(
     s: &Scenario,
     trace_every: Option<usize>,
     sis: &SisCache,
     rrd_dir: Option<&Path>,
+    units: Option<&[crate::estimator::cascade::UnitCorrection; 4]>,
 ) -> Result<RunResult> {
     let sis_amplitude = sis.amplitude(s);
+    let estimator_override = units.map(|units| {
+        Box::new(move |w: Wheel| {
+            let cascade = s.car.cascade_for(w).cloned().expect("load_run refuses a car without an estimator");
+            crate::estimator::cascade::WheelEstimator::new(cascade, w).with_unit_correction(units[w.index()].clone())
+        }) as Box<dyn Fn(Wheel) -> crate::estimator::cascade::WheelEstimator + '_>
+    });
     match rrd_dir {
-        None => cosim::run(s, RunOptions { trace_every, sis_amplitude, ..Default::default() }),
+        None => cosim::run(s, RunOptions { trace_every, sis_amplitude, estimator_override, ..Default::default() }),
         Some(dir) => {
             let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
             crate::record::rerun::RerunRecorder::create(&crate::record::rerun::RerunOptions::file(path))

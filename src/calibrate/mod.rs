@@ -24,7 +24,7 @@ mod span;
 pub use learn::{BlockPlan, CascadeSettings, Learned, learn_cascade};
 pub use rig_data::{doe_by_name, fit_report};
 pub use rig_score::score_on_rig;
-pub use span::span_check;
+pub use span::{span_check, span_check_units};
 
 use crate::error::{Error, Result, write_atomic};
 use crate::estimator::baseline::{FitOptions, PacejkaFit};

@@ -32,6 +32,21 @@ pub fn span_check(
     seed: u64,
     cascade: &Cascade,
 ) -> UnitCorrection {
+    span_check_units(tire, sensor, sensor, unit, pressure_bar, seed, cascade)
+}
+
+/// [`span_check`] of a car unit drawn from `unit_sensor`'s `variation.seed`
+/// against the calibration tire of `sensor` (the one the cascade was learned
+/// on): a campaign's sensor-unit draw, span-checked as a built unit would be.
+pub fn span_check_units(
+    tire: &crate::tire::TireParams,
+    sensor: &SensorConfig,
+    unit_sensor: &SensorConfig,
+    unit: &str,
+    pressure_bar: f64,
+    seed: u64,
+    cascade: &Cascade,
+) -> UnitCorrection {
     // Within the learning DOE and the car's envelope (|κ| ≤ 0.003 measured):
     // slip ratios of ±0.02 here, outside both, had put the fits where the
     // cascade extrapolates (in-loop Fz geometric mean 0.065 against 0.058).
@@ -63,6 +78,7 @@ pub fn span_check(
     }
     let run_unit = |label: &str, conditions: &[RigCondition], first_index: usize| -> Vec<RigRow> {
         let s = RigSettings { seed, unit: label.into(), ..Default::default() };
+        let sensor = if label == "rig" { sensor } else { unit_sensor };
         let mf = crate::tire::MagicFormula::new(
             rig::tire_sample(tire, &sensor.variation, label),
             Default::default(),

@@ -16,6 +16,7 @@ pub mod file;
 pub use file::{CampaignFile, Road};
 
 use crate::error::{Error, InputError, Result};
+use crate::estimator::cascade::UnitCorrection;
 use crate::gate::Gate;
 use crate::node::Protocol;
 use crate::sweep::{self, GATES, GateResult, RunRecord, SweepPlan, SweepReport, SweepSpec};
@@ -339,7 +340,6 @@ pub fn run(spec: &CampaignSpec, jobs: usize, quiet: bool) -> Result<CampaignOutc
     let (plan, first) = spec.plan()?;
     let preset = first[0].car.sensor.preset.clone();
     let estimator = first[0].car.cascade_for(Wheel::L1).map(|c| c.describe()).unwrap_or_default();
-    drop(first);
     let vehicle = spec.file.vehicle_path();
     let selected: Vec<usize> =
         (0..plan.runs_planned()).filter(|j| spec.shard.is_none_or(|(i, n)| j % n == i - 1)).collect();
@@ -349,6 +349,17 @@ pub fn run(spec: &CampaignSpec, jobs: usize, quiet: bool) -> Result<CampaignOutc
         .build()
         .map_err(|e| Error::Other(format!("thread pool: {e}")))?;
     let sis = sweep::SisCache::default();
+    // Each unit draw's car units span-checked on the rig against the
+    // calibration tire, as built units are; the calibration's own units keep
+    // the estimator's corrections (the sweep's car).
+    let needed: Vec<usize> = (0..plan.unit_seeds.count)
+        .filter(|&u| selected.iter().any(|&j| plan.key_of(j).unit == u))
+        .filter(|&u| plan.unit_seeds.seed(u) != first[0].car.sensor.variation.seed)
+        .collect();
+    let checked: Vec<(usize, [UnitCorrection; 4])> =
+        pool.install(|| needed.par_iter().map(|&u| (u, span_checked_units(&first[0], plan.unit_seeds.seed(u)))).collect());
+    let units: BTreeMap<usize, [UnitCorrection; 4]> = checked.into_iter().collect();
+    drop(first);
     let results: Vec<Result<(CampaignRun, Vec<String>)>> = pool.install(|| {
         selected
             .par_iter()
@@ -359,7 +370,8 @@ pub fn run(spec: &CampaignSpec, jobs: usize, quiet: bool) -> Result<CampaignOutc
                 let (m, v) = (&plan.maneuvers[key.sweep_index / n], plan.speeds_kmh[key.sweep_index % n]);
                 let unit_seed = plan.unit_seeds.seed(key.unit);
                 let s = sweep::load_run(&sweep_spec, m, v, Some(unit_seed))?;
-                let r = sweep::run_loaded(&s, None, &sis, None).map_err(|e| e.in_run(|| plan.describe(j)))?;
+                let r = sweep::run_loaded(&s, None, &sis, None, units.get(&key.unit))
+                    .map_err(|e| e.in_run(|| plan.describe(j)))?;
                 progress.tick(&format!("{} {v} km/h", s.maneuver.name()));
                 let warnings = r.warnings().into_iter().map(|w| format!("{}: {w}", plan.describe(j))).collect();
                 Ok((
@@ -385,6 +397,26 @@ pub fn run(spec: &CampaignSpec, jobs: usize, quiet: bool) -> Result<CampaignOutc
     }
     let report = build(&spec.file.description, &preset, &estimator, plan, runs);
     Ok(CampaignOutcome { report, warnings })
+}
+
+/// The span-check corrections of the four car units drawn from `unit_seed`
+/// (`variation.seed`) against the calibration tire of `s`'s sensor config, with
+/// the calibration's seed and the car's pressures ([`crate::calibrate::span_check_units`]).
+pub fn span_checked_units(s: &crate::scenario::Scenario, unit_seed: u64) -> [UnitCorrection; 4] {
+    let mut unit_sensor = s.car.sensor.clone();
+    unit_sensor.variation.seed = unit_seed;
+    Wheel::ALL.map(|w| match s.car.cascade_for(w) {
+        Some(cascade) => crate::calibrate::span_check_units(
+            s.car.vehicle.tire_params(w),
+            &s.car.sensor,
+            &unit_sensor,
+            w.name(),
+            s.car.vehicle.pressure(w) / 1e5,
+            cascade.manifest.seed,
+            cascade,
+        ),
+        None => UnitCorrection::identity(w.name()),
+    })
 }
 
 /// The percentile `p` (0–100) of sorted finite values, linearly
@@ -836,6 +868,40 @@ pub fn check_gate(gate: &Gate, r: &CampaignReport) -> Result<Vec<(String, Vec<Ga
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A unit draw is span-checked as the calibration checks the car's units:
+    /// the calibration's own units give back the shipped corrections exactly.
+    #[test]
+    fn the_span_check_of_the_calibration_units_is_the_shipped_one() {
+        let vehicle = crate::scenario::default_vehicle_path();
+        let s = crate::scenario::Scenario::load(&vehicle, &crate::scenario::maneuver_path("lc"), Some(50.0), 1, None)
+            .unwrap();
+        let own = s.car.sensor.variation.seed;
+        let checked = span_checked_units(&s, own);
+        // The shipped manifest's numbers went through a JSON file: equal to
+        // the last digits (serde_json's float parser lands within an ulp or two).
+        fn numbers(v: &serde_json::Value, out: &mut Vec<f64>) {
+            match v {
+                serde_json::Value::Number(n) => out.push(n.as_f64().unwrap()),
+                serde_json::Value::Array(a) => a.iter().for_each(|x| numbers(x, out)),
+                serde_json::Value::Object(o) => o.values().for_each(|x| numbers(x, out)),
+                _ => {}
+            }
+        }
+        for w in Wheel::ALL {
+            let shipped = s.car.cascade_for(w).unwrap().unit_correction(w.name());
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            numbers(&serde_json::to_value(&checked[w.index()]).unwrap(), &mut a);
+            numbers(&serde_json::to_value(&shipped).unwrap(), &mut b);
+            assert_eq!(a.len(), b.len(), "{w}");
+            assert!(a.len() > 20, "{w}: a correction has gains, blocks and a table");
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1.0), "{w}: {x} against {y}");
+            }
+        }
+        let other = span_checked_units(&s, own + 1);
+        assert_ne!(other[0], checked[0], "another draw is other units");
+    }
 
     #[test]
     fn percentiles_interpolate_between_ranks() {
