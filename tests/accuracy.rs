@@ -54,10 +54,41 @@ fn default_sweep_meets_the_seed_table1_floors() {
     assert!(failed.is_empty(), "gates failed:\n{}", failed.join("\n"));
 }
 
+/// The accuracy gates on the distribution: CI's accuracy campaign (the default
+/// sweep × 5 run seeds × 2 sensor-unit draws, campaigns/ci-accuracy.toml) holds
+/// each cell's P90 under gates/campaign-modern.toml, and another base seed (run
+/// seeds 101–105, unit draws 3019–3020: none of them in the campaign the limits
+/// came from) gives the same verdicts. One draw did not: the default sweep's
+/// single-draw regression gate failed at seeds 3, 4 and 5 with no code change.
 #[test]
-fn default_sweep_holds_the_regression_gates() {
-    let bad = regressions(default_sweep(), &regression_gate("modern"));
-    assert!(bad.is_empty(), "worse than before:\n{}", bad.join("\n"));
+fn the_accuracy_campaign_holds_its_gates_at_two_base_seeds() {
+    use itire::campaign::{self, CampaignFile, CampaignSpec};
+    let file = CampaignFile::load(&itire::scenario::data_root().join("campaigns/ci-accuracy.toml")).unwrap();
+    let gate = Gate::load(file.gate.as_ref().expect("the campaign names its gate")).unwrap();
+    assert_eq!(gate.percentile, Some(90.0));
+    let verdicts = |run_seed: u64, unit_seed: u64| {
+        let spec = CampaignSpec {
+            file: file.clone(),
+            run_seed_base: Some(run_seed),
+            unit_seed_base: Some(unit_seed),
+            shard: None,
+        };
+        let r = campaign::run(&spec, 2, true).expect("accuracy campaign").report;
+        assert_eq!((r.runs_done, r.draws.len()), (90, 10));
+        let results = campaign::check_gate(&gate, &r).unwrap();
+        let cells: Vec<(String, String, String, bool)> = results
+            .iter()
+            .flat_map(|(_, g)| g.iter().map(|g| (g.speed_kmh.clone(), g.wheel.clone(), g.quantity.clone(), g.passed)))
+            .collect();
+        let failed: Vec<String> = results.iter().flat_map(|(_, g)| itire::gate::failures(g)).collect();
+        (cells, failed)
+    };
+    let (a, failed_a) = verdicts(1, 2019);
+    let (b, failed_b) = verdicts(101, 3019);
+    assert_eq!(a.len(), 48, "every cell gated");
+    assert!(failed_a.is_empty(), "base seed 1 worse than before:\n{}", failed_a.join("\n"));
+    assert!(failed_b.is_empty(), "base seed 101 worse than before:\n{}", failed_b.join("\n"));
+    assert_eq!(a, b, "another base seed flipped a verdict");
 }
 
 #[test]
