@@ -2,10 +2,10 @@
 //! to exit codes (docs/exit-codes.md).
 
 use clap::{Args, Parser, Subcommand};
+use itire::campaign::{self, CampaignFile, CampaignSpec};
 use itire::error::{Error, Result, write_atomic};
 use itire::gate::Gate;
 use itire::scenario::{Protocol, Scenario, default_vehicle_path, maneuver_path};
-use itire::campaign::{self, CampaignFile, CampaignSpec};
 use itire::sweep::{self, SweepSpec};
 use std::path::PathBuf;
 
@@ -523,7 +523,10 @@ fn finish_campaign(
         eprintln!("- FAILED {f}");
     }
     if total == 0 {
-        return Err(Error::usage(format!("the gate {} sets no limit on any cell of this campaign", gate.source)));
+        return Err(Error::usage(format!(
+            "the gate {} sets no limit on any cell of this campaign",
+            gate.source
+        )));
     }
     if !failed.is_empty() {
         return Err(Error::Gate(format!("{} of {total} gates of {} failed", failed.len(), gate.source)));

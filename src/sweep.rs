@@ -355,8 +355,10 @@ pub fn run_recorded(
         .enumerate()
         .filter(|(j, _)| spec.shard.is_none_or(|(i, n)| j % n == i - 1))
         .collect();
-    let loaded: Vec<(usize, Scenario)> =
-        selected.iter().map(|(j, (m, v))| load_run(spec, m, *v, None).map(|s| (*j, s))).collect::<Result<_>>()?;
+    let loaded: Vec<(usize, Scenario)> = selected
+        .iter()
+        .map(|(j, (m, v))| load_run(spec, m, *v, None).map(|s| (*j, s)))
+        .collect::<Result<_>>()?;
     let preset = loaded.first().map(|(_, s)| s.car.sensor.preset.clone()).unwrap_or_default();
     let bar = if progress {
         let pb = indicatif::ProgressBar::new(loaded.len() as u64);
@@ -428,13 +430,14 @@ pub fn run_recorded(
 /// seed, sensor preset, road, SWD amplitude and protocol); `unit_seed` (a
 /// campaign's sensor-unit draw) replaces the sensor units' `variation.seed`.
 pub(crate) fn load_run(spec: &SweepSpec, m: &str, v: f64, unit_seed: Option<u64>) -> Result<Scenario> {
-    let mut s = Scenario::load(&spec.vehicle, &maneuver_path(m), Some(v), spec.seed, spec.sensor_preset.as_deref())
-        .and_then(|s| s.with_road_friction(spec.road_friction, "--friction"))
-        .and_then(|s| {
-            let swd = s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell;
-            s.with_swd_amplitude(spec.swd_amplitude.filter(|_| swd), "--swd-amplitude")
-        })
-        .and_then(|s| s.with_protocol(spec.protocol))?;
+    let mut s =
+        Scenario::load(&spec.vehicle, &maneuver_path(m), Some(v), spec.seed, spec.sensor_preset.as_deref())
+            .and_then(|s| s.with_road_friction(spec.road_friction, "--friction"))
+            .and_then(|s| {
+                let swd = s.maneuver.kind() == crate::maneuver::spec::Kind::SineWithDwell;
+                s.with_swd_amplitude(spec.swd_amplitude.filter(|_| swd), "--swd-amplitude")
+            })
+            .and_then(|s| s.with_protocol(spec.protocol))?;
     if let Some(seed) = unit_seed {
         s.car.sensor.variation.seed = seed;
     }
@@ -483,18 +486,26 @@ pub(crate) fn run_loaded(
     let estimator_override = units.map(|units| {
         Box::new(move |w: Wheel| {
             let cascade = s.car.cascade_for(w).cloned().expect("load_run refuses a car without an estimator");
-            crate::estimator::cascade::WheelEstimator::new(cascade, w).with_unit_correction(units[w.index()].clone())
+            crate::estimator::cascade::WheelEstimator::new(cascade, w)
+                .with_unit_correction(units[w.index()].clone())
         }) as Box<dyn Fn(Wheel) -> crate::estimator::cascade::WheelEstimator + '_>
     });
     match rrd_dir {
-        None => cosim::run(s, RunOptions { trace_every, sis_amplitude, estimator_override, ..Default::default() }),
+        None => {
+            cosim::run(s, RunOptions { trace_every, sis_amplitude, estimator_override, ..Default::default() })
+        }
         Some(dir) => {
             let path = crate::record::rerun::sweep_file(dir, s.maneuver.name(), s.speed_kmh);
             crate::record::rerun::RerunRecorder::create(&crate::record::rerun::RerunOptions::file(path))
                 .and_then(|mut rec| {
                     let r = cosim::run(
                         s,
-                        RunOptions { trace_every, observer: Some(&mut rec), sis_amplitude, ..Default::default() },
+                        RunOptions {
+                            trace_every,
+                            observer: Some(&mut rec),
+                            sis_amplitude,
+                            ..Default::default()
+                        },
                     );
                     rec.commit()?;
                     r

@@ -26,18 +26,19 @@ pub fn write(dir: &Path, r: &CampaignReport) -> Result<Vec<PathBuf>> {
                     let draws = &draws;
                     Wheel::ALL.iter().map(move |w| {
                         let v = sorted_finite(draws.iter().filter_map(|d| {
-                            d.table1.get(speed).and_then(|t| t.get(w.name())).and_then(|c| c.get(q.name())).copied()
+                            d.table1
+                                .get(speed)
+                                .and_then(|t| t.get(w.name()))
+                                .and_then(|c| c.get(q.name()))
+                                .copied()
                         }));
                         (format!("{speed} {}", w.name()), v)
                     })
                 })
                 .collect();
-            let hi = cells
-                .iter()
-                .flat_map(|(_, v)| v.last().copied())
-                .fold(GATES[q as usize], f64::max)
-                .max(1e-6)
-                * 1.08;
+            let hi =
+                cells.iter().flat_map(|(_, v)| v.last().copied()).fold(GATES[q as usize], f64::max).max(1e-6)
+                    * 1.08;
             let name = match road.friction {
                 None => format!("boxplot-{}.png", q.name()),
                 Some(_) => format!("boxplot-{}-{}.png", q.name(), road.road),

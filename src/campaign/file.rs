@@ -130,7 +130,9 @@ impl CampaignFile {
     /// Parses the text of campaign file `path`.
     pub fn parse(path: &Path, text: &str) -> Result<CampaignFile> {
         let raw: CampaignToml = toml::from_str(text).map_err(|e| InputError::from_toml(path, text, &e))?;
-        let at = |offset: usize, field: &str, m: String| InputError::new(path, m).at_line(line_of(text, offset)).field(field);
+        let at = |offset: usize, field: &str, m: String| {
+            InputError::new(path, m).at_line(line_of(text, offset)).field(field)
+        };
         let dir = path.parent().unwrap_or(Path::new("."));
         let maneuvers = match raw.maneuvers {
             None => vec!["dlc".into(), "lc".into(), "swd".into()],
@@ -149,8 +151,10 @@ impl CampaignFile {
         let speeds_kmh = match raw.speeds_kmh {
             None => vec![30.0, 50.0, 80.0],
             Some(s) => {
-                let (lo, hi) = (crate::scenario::SPEED_RANGE_KMH.start(), crate::scenario::SPEED_RANGE_KMH.end());
-                let bad = s.get_ref().iter().find(|&&v| crate::scenario::check_speed(v, "speeds_kmh").is_err());
+                let (lo, hi) =
+                    (crate::scenario::SPEED_RANGE_KMH.start(), crate::scenario::SPEED_RANGE_KMH.end());
+                let bad =
+                    s.get_ref().iter().find(|&&v| crate::scenario::check_speed(v, "speeds_kmh").is_err());
                 if s.get_ref().is_empty() || bad.is_some() {
                     let found = bad.map_or("an empty list".to_string(), |v| crate::error::num(*v));
                     return Err(at(
@@ -180,19 +184,28 @@ impl CampaignFile {
         };
         let draws = |d: &Option<Spanned<DrawsToml>>, name: &str| -> Result<(Option<u64>, usize)> {
             let Some(d) = d else {
-                return Err(InputError::new(path, format!("no [{name}] section: expected `count` (and an optional `base`)"))
-                    .field(name)
-                    .into());
+                return Err(InputError::new(
+                    path,
+                    format!("no [{name}] section: expected `count` (and an optional `base`)"),
+                )
+                .field(name)
+                .into());
             };
             let base = match &d.get_ref().base {
                 None => None,
                 Some(b) => Some(u64::try_from(*b.get_ref()).map_err(|_| {
-                    at(b.span().start, &format!("{name}.base"), format!("expected a seed ≥ 0, found {}", b.get_ref()))
+                    at(
+                        b.span().start,
+                        &format!("{name}.base"),
+                        format!("expected a seed ≥ 0, found {}", b.get_ref()),
+                    )
                 })?),
             };
             let count = match &d.get_ref().count {
                 None => {
-                    return Err(at(d.span().start, &format!("{name}.count"), "expected a count ≥ 1".into()).into());
+                    return Err(
+                        at(d.span().start, &format!("{name}.count"), "expected a count ≥ 1".into()).into()
+                    );
                 }
                 Some(c) => match usize::try_from(*c.get_ref()) {
                     Ok(n) if (1..=MAX_RUNS).contains(&n) => n,
@@ -236,7 +249,10 @@ impl CampaignFile {
                         return Err(at(
                             f.span().start,
                             "road.friction",
-                            format!("expected a road friction scale in 0.05 ..= 2, found {}", crate::error::num(mu)),
+                            format!(
+                                "expected a road friction scale in 0.05 ..= 2, found {}",
+                                crate::error::num(mu)
+                            ),
                         )
                         .into());
                     }
@@ -257,7 +273,9 @@ impl CampaignFile {
         }
         let n = maneuvers.len() * speeds_kmh.len() * run_seeds * unit_draws * roads.len();
         if n > MAX_RUNS {
-            return Err(InputError::new(path, format!("the campaign asks for {n} runs: at most {MAX_RUNS}")).into());
+            return Err(
+                InputError::new(path, format!("the campaign asks for {n} runs: at most {MAX_RUNS}")).into()
+            );
         }
         Ok(CampaignFile {
             path: path.to_path_buf(),

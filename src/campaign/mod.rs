@@ -265,7 +265,7 @@ impl Progress {
             pb.set_message(what.to_string());
         } else if !self.quiet {
             let step = self.total.div_ceil(10).max(1);
-            if done % step == 0 || done == self.total {
+            if done.is_multiple_of(step) || done == self.total {
                 let t = self.started.elapsed().as_secs_f64();
                 let eta = t / done as f64 * (self.total - done) as f64;
                 eprintln!("campaign: {done}/{} runs, {t:.0} s, ETA {eta:.0} s", self.total);
@@ -302,7 +302,9 @@ impl CampaignSpec {
             ("--unit-seed", self.unit_seed_base.unwrap_or(0), plan.unit_seeds.count),
         ] {
             if base.checked_add(count as u64).is_none() {
-                return Err(Error::usage(format!("{what} {base}: the campaign's seeds would overflow 64 bits")));
+                return Err(Error::usage(format!(
+                    "{what} {base}: the campaign's seeds would overflow 64 bits"
+                )));
             }
         }
         let key = RunKey { road: 0, unit: 0, seed: 0, sweep_index: 0 };
@@ -356,8 +358,9 @@ pub fn run(spec: &CampaignSpec, jobs: usize, quiet: bool) -> Result<CampaignOutc
         .filter(|&u| selected.iter().any(|&j| plan.key_of(j).unit == u))
         .filter(|&u| plan.unit_seeds.seed(u) != first[0].car.sensor.variation.seed)
         .collect();
-    let checked: Vec<(usize, [UnitCorrection; 4])> =
-        pool.install(|| needed.par_iter().map(|&u| (u, span_checked_units(&first[0], plan.unit_seeds.seed(u)))).collect());
+    let checked: Vec<(usize, [UnitCorrection; 4])> = pool.install(|| {
+        needed.par_iter().map(|&u| (u, span_checked_units(&first[0], plan.unit_seeds.seed(u)))).collect()
+    });
     let units: BTreeMap<usize, [UnitCorrection; 4]> = checked.into_iter().collect();
     drop(first);
     let results: Vec<Result<(CampaignRun, Vec<String>)>> = pool.install(|| {
@@ -373,7 +376,8 @@ pub fn run(spec: &CampaignSpec, jobs: usize, quiet: bool) -> Result<CampaignOutc
                 let r = sweep::run_loaded(&s, None, &sis, None, units.get(&key.unit))
                     .map_err(|e| e.in_run(|| plan.describe(j)))?;
                 progress.tick(&format!("{} {v} km/h", s.maneuver.name()));
-                let warnings = r.warnings().into_iter().map(|w| format!("{}: {w}", plan.describe(j))).collect();
+                let warnings =
+                    r.warnings().into_iter().map(|w| format!("{}: {w}", plan.describe(j))).collect();
                 Ok((
                     CampaignRun {
                         index: j,
@@ -466,7 +470,12 @@ pub fn build(
                 .map(|(s, w)| {
                     let w = w
                         .iter()
-                        .map(|(w, c)| (w.clone(), c.iter().filter(|(k, _)| *k == "rms").map(|(k, v)| (k.clone(), *v)).collect()))
+                        .map(|(w, c)| {
+                            (
+                                w.clone(),
+                                c.iter().filter(|(k, _)| *k == "rms").map(|(k, v)| (k.clone(), *v)).collect(),
+                            )
+                        })
                         .collect();
                     (s.clone(), w)
                 })
@@ -492,13 +501,19 @@ pub fn build(
                 .iter()
                 .find(|d| d.run_seed == plan.run_seeds.base && d.unit_seed == plan.unit_seeds.base);
             let mut bands = Bands::new();
-            for speed in of_road.iter().flat_map(|d| d.table1.keys()).collect::<std::collections::BTreeSet<_>>() {
+            for speed in
+                of_road.iter().flat_map(|d| d.table1.keys()).collect::<std::collections::BTreeSet<_>>()
+            {
                 let mut wheels = BTreeMap::new();
                 for w in Wheel::ALL {
                     let mut cells = BTreeMap::new();
                     for q in Quantity::ALL {
                         let value = |d: &DrawTables| {
-                            d.table1.get(speed).and_then(|t| t.get(w.name())).and_then(|c| c.get(q.name())).copied()
+                            d.table1
+                                .get(speed)
+                                .and_then(|t| t.get(w.name()))
+                                .and_then(|c| c.get(q.name()))
+                                .copied()
                         };
                         let v = sorted_finite(of_road.iter().filter_map(|d| value(d)));
                         if v.is_empty() {
@@ -569,7 +584,10 @@ pub fn merge(parts: &[(PathBuf, CampaignReport)]) -> Result<Merged> {
         let differs = |what: &str, ours: String, theirs: String| {
             Error::Input(InputError::new(
                 path,
-                format!("not a part of the same campaign as {}: {what} {ours} (there: {theirs})", first_path.display()),
+                format!(
+                    "not a part of the same campaign as {}: {what} {ours} (there: {theirs})",
+                    first_path.display()
+                ),
             ))
         };
         if p.sensor_preset != first.sensor_preset {
@@ -607,7 +625,11 @@ pub fn merge(parts: &[(PathBuf, CampaignReport)]) -> Result<Merged> {
                     if serde_json::to_value(kept).ok() != serde_json::to_value(r).ok() {
                         return Err(Error::Input(InputError::new(
                             path,
-                            format!("run {} differs from the run {} holds under that number", r.index, other.display()),
+                            format!(
+                                "run {} differs from the run {} holds under that number",
+                                r.index,
+                                other.display()
+                            ),
                         )));
                     }
                     warnings.push(format!(
@@ -625,7 +647,8 @@ pub fn merge(parts: &[(PathBuf, CampaignReport)]) -> Result<Merged> {
     let missing: Vec<usize> = (0..plan.runs_planned()).filter(|j| !runs.contains_key(j)).collect();
     if !missing.is_empty() {
         const SHOWN: usize = 20;
-        let mut list: Vec<String> = missing.iter().take(SHOWN).map(|&j| format!("{j} ({})", plan.describe(j))).collect();
+        let mut list: Vec<String> =
+            missing.iter().take(SHOWN).map(|&j| format!("{j} ({})", plan.describe(j))).collect();
         if missing.len() > SHOWN {
             list.push(format!("and {} more", missing.len() - SHOWN));
         }
@@ -693,7 +716,7 @@ pub fn bands_markdown(r: &CampaignReport, road: &RoadBands) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "| km/h | tire | α | Fz | Fx | Fy |");
     let _ = writeln!(s, "|---:|:---:|---:|---:|---:|---:|");
-    let (mut cells, mut inside, mut based) = (0, 0, 0);
+    let (mut inside, mut based) = (0, 0);
     for (speed, wheels) in &road.bands {
         for w in Wheel::ALL {
             let mut row = format!("| {speed} | {} |", w.name());
@@ -701,7 +724,6 @@ pub fn bands_markdown(r: &CampaignReport, road: &RoadBands) -> String {
                 match wheels.get(w.name()).and_then(|c| c.get(q.name())) {
                     Some(b) => {
                         let _ = write!(row, " {} [{}–{}] |", cell(b.p50), cell(b.p5), cell(b.p95));
-                        cells += 1;
                         if let Some(v) = b.base {
                             based += 1;
                             inside += usize::from(b.p5 <= v && v <= b.p95);
@@ -749,7 +771,6 @@ pub fn bands_markdown(r: &CampaignReport, road: &RoadBands) -> String {
             let _ = writeln!(s, "{row}");
         }
     }
-    let _ = cells;
     s
 }
 
@@ -799,7 +820,9 @@ pub fn write_outputs(dir: &Path, r: &CampaignReport, json: &str) -> Result<Vec<P
     crate::error::create_dir_all(dir)?;
     let summary = serde_json::to_string_pretty(&r.summary()).map_err(|e| Error::Other(e.to_string()))?;
     let mut written = Vec::new();
-    for (name, text) in [("campaign.json", json.to_string()), ("runs.csv", tidy_csv(r)), ("summary.json", summary)] {
+    for (name, text) in
+        [("campaign.json", json.to_string()), ("runs.csv", tidy_csv(r)), ("summary.json", summary)]
+    {
         let path = dir.join(name);
         crate::error::write_atomic(&path, text.as_bytes())?;
         written.push(path);
@@ -839,7 +862,8 @@ pub fn check_gate(gate: &Gate, r: &CampaignReport) -> Result<Vec<(String, Vec<Ga
             }
             table
         };
-        let mut synthetic: SweepReport = sweep::report(r.campaign.run_seeds.base, &r.sensor_preset, Vec::new());
+        let mut synthetic: SweepReport =
+            sweep::report(r.campaign.run_seeds.base, &r.sensor_preset, Vec::new());
         synthetic.protocol = r.campaign.protocol;
         synthetic.table1 = at(|d| &d.table1);
         synthetic.table3 = at(|d| &d.table3);
@@ -874,8 +898,14 @@ mod tests {
     #[test]
     fn the_span_check_of_the_calibration_units_is_the_shipped_one() {
         let vehicle = crate::scenario::default_vehicle_path();
-        let s = crate::scenario::Scenario::load(&vehicle, &crate::scenario::maneuver_path("lc"), Some(50.0), 1, None)
-            .unwrap();
+        let s = crate::scenario::Scenario::load(
+            &vehicle,
+            &crate::scenario::maneuver_path("lc"),
+            Some(50.0),
+            1,
+            None,
+        )
+        .unwrap();
         let own = s.car.sensor.variation.seed;
         let checked = span_checked_units(&s, own);
         // The shipped manifest's numbers went through a JSON file: equal to
@@ -931,7 +961,10 @@ mod tests {
         assert_eq!(plan.key_of(0), RunKey { road: 0, unit: 0, seed: 0, sweep_index: 0 });
         assert_eq!(plan.key_of(7), RunKey { road: 0, unit: 0, seed: 1, sweep_index: 1 });
         assert_eq!(plan.key_of(24 + 5), RunKey { road: 0, unit: 1, seed: 0, sweep_index: 5 });
-        assert_eq!(plan.key_of(72 + 24 * 2 + 6 * 3 + 4), RunKey { road: 1, unit: 2, seed: 3, sweep_index: 4 });
+        assert_eq!(
+            plan.key_of(72 + 24 * 2 + 6 * 3 + 4),
+            RunKey { road: 1, unit: 2, seed: 3, sweep_index: 4 }
+        );
         assert_eq!(plan.describe(72 + 4), "lc at 50 km/h, seed 1, unit 2019, road mu0.5");
     }
 }
