@@ -502,6 +502,7 @@ mod tests {
             ("protocol = \"carsim\"\n", 1, "protocol"),
             ("[[limit]]\nspeed_kmh = \"fast\"\nfz = 0.1\n", 2, "speed_kmh"),
             ("[[limit]]\nfx = \"big\"\n", 2, "fx"),
+            ("percentile = 0\n[[limit]]\nfx = 1.0\n", 1, "percentile"),
         ];
         for (text, line, field) in cases {
             let e = parse(text).unwrap_err();
