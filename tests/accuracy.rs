@@ -78,7 +78,9 @@ fn the_accuracy_campaign_holds_its_gates_at_two_base_seeds() {
         let results = campaign::check_gate(&gate, &r).unwrap();
         let cells: Vec<(String, String, String, bool)> = results
             .iter()
-            .flat_map(|(_, g)| g.iter().map(|g| (g.speed_kmh.clone(), g.wheel.clone(), g.quantity.clone(), g.passed)))
+            .flat_map(|(_, g)| {
+                g.iter().map(|g| (g.speed_kmh.clone(), g.wheel.clone(), g.quantity.clone(), g.passed))
+            })
             .collect();
         let failed: Vec<String> = results.iter().flat_map(|(_, g)| itire::gate::failures(g)).collect();
         (cells, failed)

@@ -42,8 +42,11 @@ fn shards_merge_into_the_one_process_report_and_merge_names_missing_runs() {
     let mut parts = Vec::new();
     for i in 1..=3 {
         let part = dir.join(format!("part{i}.json"));
-        std::fs::write(&part, ok(&["campaign", &file, "--json", "--quiet", "--jobs", "1", "--shard", &format!("{i}/3")]))
-            .unwrap();
+        std::fs::write(
+            &part,
+            ok(&["campaign", &file, "--json", "--quiet", "--jobs", "1", "--shard", &format!("{i}/3")]),
+        )
+        .unwrap();
         parts.push(part.display().to_string());
     }
     let mut args = vec!["merge", "--json"];
@@ -90,9 +93,11 @@ fn the_base_draw_is_the_sweep() {
         "c.toml",
         "maneuvers = [\"lc\", \"dlc\"]\nspeeds_kmh = [50, 80]\n[run_seeds]\ncount = 1\n[unit_draws]\ncount = 2\n",
     );
-    let c: serde_json::Value = serde_json::from_slice(&ok(&["campaign", &file, "--json", "--quiet"])).unwrap();
+    let c: serde_json::Value =
+        serde_json::from_slice(&ok(&["campaign", &file, "--json", "--quiet"])).unwrap();
     let s: serde_json::Value =
-        serde_json::from_slice(&ok(&["sweep", "--maneuvers", "lc,dlc", "--speeds", "50,80", "--json"])).unwrap();
+        serde_json::from_slice(&ok(&["sweep", "--maneuvers", "lc,dlc", "--speeds", "50,80", "--json"]))
+            .unwrap();
     let draws = c["draws"].as_array().unwrap();
     assert_eq!(draws[0]["unit_seed"], 2019);
     assert_eq!(draws[0]["table1"], s["table1"], "the base draw's Table 1 is the sweep's");
@@ -103,7 +108,10 @@ fn the_base_draw_is_the_sweep() {
     ok(&["campaign", &file, "--quiet", "--out", out.to_str().unwrap()]);
     let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
-    assert_eq!(rows[0], "run,road,friction,run_seed,unit_seed,maneuver,speed_kmh,wheel,quantity,e,rms,samples,estimates");
+    assert_eq!(
+        rows[0],
+        "run,road,friction,run_seed,unit_seed,maneuver,speed_kmh,wheel,quantity,e,rms,samples,estimates"
+    );
     assert_eq!(rows.len(), 1 + 8 * 4 * 4, "one row per run × wheel × quantity");
     assert!(rows[1].starts_with("0,vehicle,,1,2019,lc,50,L1,alpha,0."), "{}", rows[1]);
     let summary: serde_json::Value =
@@ -124,7 +132,11 @@ fn bad_campaign_files_name_file_line_and_field() {
     let cases = [
         ("[run_seeds]\ncount = 0\n[unit_draws]\ncount = 1\n", ":2", "run_seeds.count"),
         ("maneuvers = [\"nosuch\"]\n[run_seeds]\ncount = 1\n[unit_draws]\ncount = 1\n", "", "nosuch"),
-        ("[run_seeds]\ncount = 1\n[unit_draws]\ncount = 1\n[[road]]\ntable = \"wet.csv\"\n", ":6", "road.table"),
+        (
+            "[run_seeds]\ncount = 1\n[unit_draws]\ncount = 1\n[[road]]\ntable = \"wet.csv\"\n",
+            ":6",
+            "road.table",
+        ),
         ("[run_seeds]\ncount = 1\n", "", "unit_draws"),
     ];
     for (i, (text, line, field)) in cases.into_iter().enumerate() {
@@ -132,13 +144,20 @@ fn bad_campaign_files_name_file_line_and_field() {
         let out = itire(&["campaign", &file]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{text}: {err}");
-        assert!(err.contains(field) && (line.is_empty() || err.contains(&format!("bad{i}.toml{line}"))), "{text}: {err}");
+        assert!(
+            err.contains(field) && (line.is_empty() || err.contains(&format!("bad{i}.toml{line}"))),
+            "{text}: {err}"
+        );
         assert!(!err.contains("panicked"), "{err}");
     }
     // A percentile gate is for campaigns: a sweep refuses it.
     let gate = write(&dir, "g.toml", "percentile = 90\n[[limit]]\nfx = 1.0\n");
     let out = itire(&["sweep", "--maneuvers", "lc", "--speeds", "30", "--gate", &gate]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("campaign"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("campaign"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

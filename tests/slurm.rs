@@ -56,12 +56,17 @@ impl Cluster {
     fn wait(&self, id: &str, limit: Duration) {
         let start = Instant::now();
         loop {
-            let out = self.client("squeue").args(["-h", "-j", id, "-o", "%i %T %r"]).output().expect("squeue");
+            let out =
+                self.client("squeue").args(["-h", "-j", id, "-o", "%i %T %r"]).output().expect("squeue");
             let queued = String::from_utf8_lossy(&out.stdout).trim().to_string();
             if out.status.success() && queued.is_empty() {
                 return;
             }
-            assert!(start.elapsed() < limit, "job {id} still queued after {limit:?}: {queued}\n{}", self.logs());
+            assert!(
+                start.elapsed() < limit,
+                "job {id} still queued after {limit:?}: {queued}\n{}",
+                self.logs()
+            );
             std::thread::sleep(Duration::from_millis(500));
         }
     }
@@ -102,7 +107,8 @@ fn a_campaign_as_a_slurm_job_array_merges_to_the_one_process_json() {
          [run_seeds]\ncount = 2\n[unit_draws]\ncount = 2\n",
     )
     .unwrap();
-    let whole = Command::new(ITIRE).arg("campaign").arg(&campaign).args(["--json", "--quiet"]).output().unwrap();
+    let whole =
+        Command::new(ITIRE).arg("campaign").arg(&campaign).args(["--json", "--quiet"]).output().unwrap();
     assert!(whole.status.success(), "one-process campaign: {}", String::from_utf8_lossy(&whole.stderr));
 
     let cluster = Cluster::start(&dir.join("cluster"));
@@ -122,11 +128,8 @@ fn a_campaign_as_a_slurm_job_array_merges_to_the_one_process_json() {
     let logs = format!("--output={}/logs/%A_%a.log", dir.display());
     let chdir = format!("--chdir={}", dir.display());
     let shards = cluster.submit(&[&array, &logs, &chdir, script.to_str().unwrap()]);
-    let merge_cmd = format!(
-        "{ITIRE} merge {}/parts/part-*.json --json > {}/merged.json",
-        dir.display(),
-        dir.display()
-    );
+    let merge_cmd =
+        format!("{ITIRE} merge {}/parts/part-*.json --json > {}/merged.json", dir.display(), dir.display());
     let dependency = format!("--dependency=afterok:{shards}");
     let merge_log = format!("--output={}/logs/merge.log", dir.display());
     let merge = cluster.submit(&[&dependency, &merge_log, &chdir, "--wrap", &merge_cmd]);
