@@ -12,6 +12,7 @@
 //!    against this step's truth, a new estimate against the truth at its own
 //!    instant (from a bounded window of recent truth).
 
+use crate::control::{self, ControlRecord};
 use crate::error::{Error, Result};
 use crate::estimator::cascade::WheelEstimator;
 use crate::maneuver::{CarObservation, ManeuverRun, SisRun, VehicleInfo};
@@ -51,6 +52,12 @@ pub struct RunSummary {
     /// Where the features came from (written only for the seed protocol).
     #[serde(default, skip_serializing_if = "Protocol::is_realistic")]
     pub protocol: Protocol,
+    /// The road's name (`uniform-1` for one friction everywhere).
+    #[serde(default)]
+    pub road: String,
+    /// The controller in the loop, `abs/estimate` (None: the pedal alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
 }
 
 /// A thinned time series for plots: every `every`-th step.
@@ -135,6 +142,9 @@ pub trait StepObserver {
         nowcast: &[Option<Estimate>; 4],
     );
     fn features(&mut self, _features: &Features) {}
+    /// The controller's inputs and commands of this step (runs with a
+    /// controller; called before [`StepObserver::step`]).
+    fn control(&mut self, _record: &ControlRecord) {}
     /// An estimate, dated at the instant its features describe, released
     /// at `released`; the truth at its instant (None before the truth window).
     fn estimate(&mut self, _estimate: &Estimate, _released: f64, _truth: Option<&TireState>) {}
@@ -174,6 +184,8 @@ pub struct RunOptions<'a> {
 pub struct PhaseTimes {
     /// The maneuver: driver, speed control, cone check, verdict records.
     pub maneuver: f64,
+    /// The controller slot: conventional sensors, the controller (0 without one).
+    pub control: f64,
     /// The vehicle step (rapier, suspension, tires).
     pub vehicle: f64,
     /// The four intelligent tires: synthesis, DAQ, feature extraction.
@@ -231,6 +243,67 @@ pub fn vehicle_info(s: &Scenario) -> VehicleInfo {
     }
 }
 
+/// What the controller knows of the car: its geometry, brakes and the dry
+/// tire's braking peak at the static load (from the tire files).
+pub fn car_constants(s: &Scenario) -> control::CarConstants {
+    let v = &s.car.vehicle;
+    let c = &v.config.chassis;
+    let b = &v.config.brakes;
+    let loads = v.static_loads();
+    let tires = &v.config.tires;
+    let options = crate::tire::MfOptions { alpha_star: tires.alpha_star, limit_checks: tires.limit_checks };
+    let mut peak_slip = [0.0; 4];
+    let mut peak_mu = [0.0; 4];
+    let mut wheel_radius = [0.0; 4];
+    for w in Wheel::ALL {
+        let k = w.index();
+        let mf = crate::tire::MagicFormula::new(v.tire_params(w).clone(), options);
+        let (mut best, mut at) = (0.0, 0.1);
+        for i in 1..=100 {
+            let kappa = -0.005 * i as f64;
+            let input = crate::tire::SlipInput {
+                fz: loads[k],
+                kappa,
+                alpha: 0.0,
+                gamma: 0.0,
+                vx: 20.0,
+                pressure: v.pressure(w),
+                omega: 20.0 / v.tire_params(w).unloaded_radius,
+            };
+            let fx = mf.eval(&input, false).fx.abs();
+            if fx > best {
+                best = fx;
+                at = -kappa;
+            }
+        }
+        peak_slip[k] = at;
+        peak_mu[k] = best / loads[k];
+        wheel_radius[k] = mf.effective_rolling_radius(loads[k], 20.0 / v.tire_params(w).unloaded_radius, v.pressure(w));
+    }
+    let mut gains = [0.0; 4];
+    let per_pa = b.max_torque_nm / (1e5 * b.max_pressure_bar);
+    for (k, g) in gains.iter_mut().enumerate() {
+        *g = per_pa * if k < 2 { 0.5 * b.front_share } else { 0.5 * (1.0 - b.front_share) };
+    }
+    control::CarConstants {
+        mass: c.mass_kg,
+        wheelbase: c.wheelbase_m,
+        cg_to_front: c.cg_to_front_axle_m,
+        track_front: c.track_front_m,
+        track_rear: c.track_rear_m,
+        cg_height: c.cg_height_m,
+        yaw_inertia: c.yaw_inertia_kgm2,
+        steering_ratio: v.config.steering.ratio,
+        wheel_radius,
+        spin_inertia: [tires.spin_inertia_front_kgm2, tires.spin_inertia_front_kgm2, tires.spin_inertia_rear_kgm2, tires.spin_inertia_rear_kgm2],
+        brake_gain: gains,
+        max_pressure: 1e5 * b.max_pressure_bar,
+        understeer_gradient: s.maneuver.driver.understeer_gradient_deg_per_g.to_radians() / 9.81,
+        peak_slip,
+        peak_mu,
+    }
+}
+
 fn observation(s: &CarState) -> CarObservation {
     CarObservation {
         t: s.t,
@@ -244,6 +317,8 @@ fn observation(s: &CarState) -> CarObservation {
         ay: s.ay,
         steer_sw: s.steer_sw,
         contact_points: s.contact_points,
+        wheel_speed: s.wheel_speed,
+        wheel_ground_speed: s.wheel_ground_speed,
     }
 }
 
@@ -323,8 +398,10 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     };
     let mut maneuver = ManeuverRun::new(&s.maneuver, s.speed_kmh, &info, amplitude)?;
     let mut car = Vehicle::new(s.car.vehicle.clone(), dt);
+    car.set_road(s.road.clone());
     let (x0, y0, yaw0, v0) = maneuver.initial_state();
     car.reset(x0, y0, yaw0, v0);
+    let slot = s.controller.map(|spec| control::Slot::new(spec, car_constants(s), s.car.seed));
 
     let nodes: Vec<TireNode> = Wheel::ALL
         .iter()
@@ -370,6 +447,8 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
         sensor_preset: s.car.sensor.preset.clone(),
         estimator: nodes.iter().any(TireNode::has_estimator),
         protocol: s.car.protocol,
+        road: s.road.name.clone(),
+        controller: s.controller.map(|c| c.label()),
     };
 
     // The state after a step is the state before the next one.
@@ -392,14 +471,17 @@ fn run_inner(s: &Scenario, options: &mut RunOptions<'_>) -> Result<RunResult> {
     let mut clock = PhaseClock::start(options.time_phases);
     // The tap and the phase clock read the sensor chains where they run: on
     // the loop's thread.
-    let pipelined = options.pipeline && !tap && !options.time_phases;
+    // A controller reads the estimates of the step before: the loop stays on
+    // one thread.
+    let pipelined = options.pipeline && !tap && !options.time_phases && slot.is_none();
     let mut tail = LoopTail { s, options, wheels, summary, trace, tap, step_index: 0, last_progress: 0.0 };
-    let mut vehicle = VehicleLoop { s, maneuver: &mut maneuver, car: &mut car, state, after };
+    let mut vehicle = VehicleLoop { s, maneuver: &mut maneuver, car: &mut car, state, after, control: slot };
     if pipelined {
         run_pipelined(&mut vehicle, &mut tail)?;
     } else {
         while !vehicle.maneuver.finished() {
-            let record = vehicle.step(&mut clock)?;
+            let held = vehicle.control.is_some().then(|| tail.held());
+            let record = vehicle.step(&mut clock, held)?;
             tail.finish_step(&record, None, &mut clock);
         }
     }
@@ -429,6 +511,8 @@ struct StepRecord {
     /// The tire states before and after the step.
     before: [TireState; 4],
     after: [TireState; 4],
+    /// The controller's inputs and commands (runs with a controller).
+    control: Option<ControlRecord>,
 }
 
 /// The driver and the car: the part of the loop that nothing downstream
@@ -440,11 +524,13 @@ struct VehicleLoop<'a> {
     /// The car and its tires after the last step.
     state: CarState,
     after: [TireState; 4],
+    control: Option<control::Slot>,
 }
 
 impl VehicleLoop<'_> {
-    /// The maneuver reads the car and sets the inputs, the car advances.
-    fn step(&mut self, clock: &mut Option<PhaseClock>) -> Result<StepRecord> {
+    /// The maneuver reads the car and sets the inputs, the controller (with
+    /// `held`, each wheel's held estimate) sets the brakes, the car advances.
+    fn step(&mut self, clock: &mut Option<PhaseClock>, held: Option<[Option<Estimate>; 4]>) -> Result<StepRecord> {
         let s = self.s;
         if self.state.t > s.car.settings.max_duration {
             return Err(Error::simulation(
@@ -455,11 +541,40 @@ impl VehicleLoop<'_> {
         let cmd = self.maneuver.step(&observation(&self.state), s.car.settings.step);
         let controls = Controls { steer_sw: cmd.steer_sw, throttle: cmd.throttle, brake: cmd.brake };
         lap(clock, |p| &mut p.maneuver);
-        self.car.step(controls)?;
+        let pedal = self.car.pedal_request(controls.brake);
+        let mut control = None;
+        let request = match self.control.as_mut() {
+            None => pedal,
+            Some(slot) => {
+                let st = &self.state;
+                let record = slot.step(&control::PlantState {
+                    t: st.t,
+                    dt: s.car.settings.step,
+                    vx: st.vx,
+                    vy: st.vy,
+                    yaw_rate: st.yaw_rate,
+                    ay: st.ay,
+                    steer_sw: st.steer_sw,
+                    tires: &self.after,
+                    road_mu: st.road_mu,
+                    brake_pressure: st.brake_pressure,
+                    driver_pressure: pedal.brake_pressure,
+                    throttle: controls.throttle,
+                    held: held.unwrap_or([None; 4]),
+                });
+                control = Some(record);
+                crate::vehicle::ActuatorRequest {
+                    brake_pressure: record.output.brake_pressure,
+                    drive_torque_limit: record.output.drive_torque_limit,
+                }
+            }
+        };
+        lap(clock, |p| &mut p.control);
+        self.car.step_with(controls, &request)?;
         let before = std::mem::replace(&mut self.after, self.car.tire_states());
         self.state = self.car.state();
         lap(clock, |p| &mut p.vehicle);
-        Ok(StepRecord { controls, state: self.state, before, after: self.after })
+        Ok(StepRecord { controls, state: self.state, before, after: self.after, control })
     }
 }
 
@@ -477,6 +592,11 @@ struct LoopTail<'a, 'o> {
 }
 
 impl LoopTail<'_, '_> {
+    /// Each wheel's held estimate now.
+    fn held(&self) -> [Option<Estimate>; 4] {
+        std::array::from_fn(|k| self.wheels[k].node.held().copied())
+    }
+
     /// Finishes one step. `sensed`: the passages each wheel's sensor closed
     /// over the step, when the sensors ran elsewhere ([`run_pipelined`]);
     /// None: each node advances here, sensor and estimator.
@@ -529,6 +649,9 @@ impl LoopTail<'_, '_> {
         summary.min_speed_kmh = summary.min_speed_kmh.min(v_kmh);
 
         let wheels = &self.wheels;
+        if let (Some(obs), Some(c)) = (self.options.observer.as_deref_mut(), r.control.as_ref()) {
+            obs.control(c);
+        }
         if let Some(obs) = self.options.observer.as_deref_mut() {
             let held: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.held().copied());
             let now: [Option<Estimate>; 4] = std::array::from_fn(|k| wheels[k].node.nowcast_at(state.t));
@@ -661,7 +784,7 @@ fn run_pipelined(vehicle: &mut VehicleLoop<'_>, tail: &mut LoopTail<'_, '_>) -> 
             let mut b = spare.pop().unwrap_or_default();
             b.records.clear();
             while b.records.len() < PIPELINE_BATCH && !vehicle.maneuver.finished() {
-                match vehicle.step(&mut no_clock) {
+                match vehicle.step(&mut no_clock, None) {
                     Ok(r) => b.records.push(r),
                     Err(e) => {
                         stopped = Some(e);

@@ -24,6 +24,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod control;
 pub mod cosim;
 pub mod error;
 pub mod estimator;
@@ -38,6 +39,7 @@ pub mod plots;
 pub mod record;
 pub mod replay;
 pub mod rig;
+pub mod road;
 pub mod rng;
 pub mod scenario;
 pub mod scoring;

@@ -122,8 +122,21 @@ struct RouteArgs {
     protocol: Protocol,
     /// Road friction scale of every run, in place of the vehicle file's `[road] friction_scale`
     /// (0.05 to 2; 1 = the dry surface the .tir files were fitted on, ~0.5 a wet road).
-    #[arg(long, value_name = "MU")]
+    #[arg(long, value_name = "MU", conflicts_with = "road")]
     friction: Option<f64>,
+    /// The maneuver file's road of this name (its `[[road]]` tables; default: the first, or one
+    /// friction everywhere when it has none).
+    #[arg(long, value_name = "NAME")]
+    road: Option<String>,
+    /// Controller in the loop: `none`, `abs` (classic slip control), `abs-force` (friction-aware
+    /// ABS) or `yaw` (yaw control by differential braking over ABS); default: the maneuver file's
+    /// `[control]`, or none.
+    #[arg(long, value_name = "NAME")]
+    controller: Option<String>,
+    /// What the controller reads: `estimate` (the intelligent tire's estimates, the default),
+    /// `conventional` (wheel speeds, yaw rate, ay, steering angle) or `truth` (the ideal reference).
+    #[arg(long, value_name = "SOURCE")]
+    source: Option<String>,
     /// Steer the sine-with-dwell runs at this multiple of A, the steering-wheel angle at 0.3 g
     /// from the slowly increasing steer (in place of the maneuver file's amplitude rule; the
     /// file's default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
@@ -348,6 +361,8 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
     let scenario =
         Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?
             .with_road_friction(a.route.friction, "--friction")?
+            .with_road(a.route.road.as_deref(), "--road")?
+            .with_controller(a.route.controller.as_deref(), a.route.source.as_deref(), "--controller")?
             .with_swd_amplitude(a.route.swd_amplitude, "--swd-amplitude")?
             .with_protocol(a.route.protocol)?;
     if scenario.car.estimator.is_none() {

@@ -357,6 +357,12 @@ pub struct Scenario {
     pub maneuver_path: PathBuf,
     pub maneuver: ManeuverSpec,
     pub speed_kmh: f64,
+    /// The road the run drives on: the maneuver file's first `[[road]]`, or
+    /// one friction (the vehicle file's `[road] friction_scale`, `--friction`).
+    pub road: crate::road::Road,
+    /// The controller in the master's step (the maneuver file's `[control]`,
+    /// `--controller`); None: the driver's pedal alone.
+    pub controller: Option<crate::control::ControllerSpec>,
 }
 
 impl Scenario {
@@ -378,17 +384,82 @@ impl Scenario {
         let maneuver = ManeuverSpec::load(maneuver_path)?;
         let speed_kmh = speed_kmh.unwrap_or_else(|| maneuver.default_speed_kmh());
         check_speed(speed_kmh, "--speed-kmh")?;
-        Ok(Scenario {
-            car: CarSetup::from_file(vehicle_path, file, sensor_preset, seed)?,
-            maneuver_path: maneuver_path.to_path_buf(),
-            maneuver,
-            speed_kmh,
-        })
+        let car = CarSetup::from_file(vehicle_path, file, sensor_preset, seed)?;
+        let road = match maneuver.roads.first() {
+            Some(r) => r.clone(),
+            None => crate::road::Road::uniform(car.vehicle.config.road.friction_scale),
+        };
+        let controller = match &maneuver.control {
+            None => None,
+            Some(c) => crate::control::ControllerSpec::parse(&c.controller, c.source.as_deref())
+                .map_err(|m| maneuver.field_err("control", "controller", m))?,
+        };
+        Ok(Scenario { car, maneuver_path: maneuver_path.to_path_buf(), maneuver, speed_kmh, road, controller })
     }
 
-    /// The scenario on a road of friction scale `friction` ([`CarSetup::with_road_friction`]).
+    /// The scenario on a road of friction scale `friction` ([`CarSetup::with_road_friction`]):
+    /// one friction everywhere, in place of the maneuver file's road.
     pub fn with_road_friction(mut self, friction: Option<f64>, option: &str) -> Result<Scenario> {
         self.car = self.car.with_road_friction(friction, option)?;
+        if let Some(mu) = friction {
+            self.road = crate::road::Road::uniform(mu);
+        }
+        Ok(self)
+    }
+
+    /// The scenario on the maneuver file's road named `name` (None: as it is);
+    /// `option` names where the name came from.
+    pub fn with_road(mut self, name: Option<&str>, option: &str) -> Result<Scenario> {
+        let Some(name) = name else { return Ok(self) };
+        match self.maneuver.roads.iter().find(|r| r.name == name) {
+            Some(r) => self.road = r.clone(),
+            None => {
+                let names: Vec<&str> = self.maneuver.roads.iter().map(|r| r.name.as_str()).collect();
+                let have = if names.is_empty() {
+                    "it has no [[road]] tables (use --friction for one friction)".to_string()
+                } else {
+                    format!("expected one of {}", names.join(", "))
+                };
+                return Err(InputError::new(
+                    "<command line>",
+                    format!("{} has no road `{name}`: {have}", self.maneuver_path.display()),
+                )
+                .field(option)
+                .into());
+            }
+        }
+        Ok(self)
+    }
+
+    /// The scenario with `controller` fed by `source` in place of the
+    /// maneuver file's `[control]` (None: as the file says; a source alone
+    /// changes the file's controller's source); `option` names the options.
+    pub fn with_controller(
+        mut self,
+        controller: Option<&str>,
+        source: Option<&str>,
+        option: &str,
+    ) -> Result<Scenario> {
+        let name = match (controller, self.controller) {
+            (Some(c), _) => c.to_string(),
+            (None, Some(spec)) => spec.kind.as_str().to_string(),
+            (None, None) => match source {
+                Some(_) => {
+                    return Err(InputError::new(
+                        "<command line>",
+                        "a source needs a controller: give --controller abs, abs-force or yaw",
+                    )
+                    .field(option)
+                    .into());
+                }
+                None => return Ok(self),
+            },
+        };
+        let source = source.map(str::to_string).or_else(|| {
+            if controller.is_some() { None } else { self.controller.map(|s| s.source.as_str().to_string()) }
+        });
+        self.controller = crate::control::ControllerSpec::parse(&name, source.as_deref())
+            .map_err(|m| InputError::new("<command line>", m).field(option))?;
         Ok(self)
     }
 

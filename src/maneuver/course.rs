@@ -221,7 +221,7 @@ impl Course {
                 convention = "n/a: lane 3 near edge 1.0 m beyond lane 1 far edge".to_string();
                 centre_shift = c3;
             }
-            Kind::LaneChange | Kind::SineWithDwell => {
+            Kind::LaneChange | Kind::SineWithDwell | Kind::Braking => {
                 let w1 = lane(c.entry_width_k.unwrap_or(1.1), width, f);
                 let w2 = lane(c.exit_width_k.unwrap_or(1.2), width, f);
                 let off = c.offset_m.unwrap_or(3.5);

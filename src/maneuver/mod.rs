@@ -7,6 +7,7 @@
 //! [`ManeuverRun::step`] once per communication step until
 //! [`ManeuverRun::finished`], and reads [`ManeuverRun::verdict`].
 
+pub mod braking;
 pub mod course;
 pub mod driver;
 pub mod filter;
@@ -17,6 +18,7 @@ pub mod verdict;
 
 use std::path::Path;
 
+pub use braking::BrakingVerdict;
 pub use course::{Cone, ConeCheck, ConeHit, Course, Gate, RefPath};
 pub use driver::{DriverParams, PathDriver, SpeedController, SpeedParams};
 pub use spec::{Kind, ManeuverSpec};
@@ -45,6 +47,10 @@ pub struct CarObservation {
     pub steer_sw: f64,
     /// World x, y of the tire contact patches L1, R1, L2, R2.
     pub contact_points: [[f64; 2]; 4],
+    /// Each wheel's circumferential speed ω·r_e and its centre's speed along
+    /// its heading [m/s] (the braking verdict's lock check).
+    pub wheel_speed: [f64; 4],
+    pub wheel_ground_speed: [f64; 4],
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -168,6 +174,7 @@ struct SwdRun {
 enum Inner {
     Course(Box<CourseRun>),
     Swd(Box<SwdRun>),
+    Braking(Box<braking::BrakingRun>),
 }
 
 /// One run of a maneuver at a speed.
@@ -212,7 +219,16 @@ impl ManeuverRun {
         );
         let speed_ctl = SpeedController::new(SpeedParams::from_file(&spec.speed));
         let mut notes = Vec::new();
+        let geometry = (
+            vehicle.wheelbase,
+            vehicle.steering_ratio,
+            spec.driver.understeer_gradient_deg_per_g.to_radians() / 9.81,
+        );
         let inner = match (spec.kind(), &spec.course, &spec.swd) {
+            (Kind::Braking, _, _) if spec.braking.is_some() => {
+                let b = spec.braking.as_ref().expect("checked");
+                Inner::Braking(Box::new(braking::BrakingRun::new(b, driver, speed_ctl, speed, geometry)))
+            }
             (Kind::SineWithDwell, _, Some(w)) => {
                 let a = match swd_amplitude_sw {
                     Some(a) => Some(a.abs()),
@@ -331,7 +347,7 @@ impl ManeuverRun {
                 let (y, d1, _) = r.course.path.eval(0.0);
                 (0.0, y, d1.atan(), self.speed)
             }
-            Inner::Swd(_) => (0.0, 0.0, 0.0, self.speed),
+            Inner::Swd(_) | Inner::Braking(_) => (0.0, 0.0, 0.0, self.speed),
         }
     }
 
@@ -411,6 +427,13 @@ impl ManeuverRun {
                 }
                 cmd
             }
+            Inner::Braking(r) => {
+                let (cmd, done) = r.step(t, obs, dt, self.speed);
+                if done {
+                    self.finished = true;
+                }
+                cmd
+            }
         };
         self.last_cmd = cmd;
         cmd
@@ -429,7 +452,15 @@ impl ManeuverRun {
     pub fn course(&self) -> Option<&Course> {
         match &self.inner {
             Inner::Course(r) => Some(&r.course),
-            Inner::Swd(_) => None,
+            Inner::Swd(_) | Inner::Braking(_) => None,
+        }
+    }
+
+    /// Braking maneuvers: where the brake comes on along the course \[m].
+    pub fn brake_at(&self) -> Option<f64> {
+        match &self.inner {
+            Inner::Braking(r) => Some(r.brake_at()),
+            _ => None,
         }
     }
 
@@ -437,13 +468,13 @@ impl ManeuverRun {
     pub fn swd_program(&self) -> Option<&SwdProgram> {
         match &self.inner {
             Inner::Swd(r) => Some(&r.program),
-            Inner::Course(_) => None,
+            _ => None,
         }
     }
     pub fn swd_record(&self) -> Option<&SwdRecord> {
         match &self.inner {
             Inner::Swd(r) => Some(&r.record),
-            Inner::Course(_) => None,
+            _ => None,
         }
     }
 
@@ -484,7 +515,28 @@ impl ManeuverRun {
                     offset_convention: "n/a (no course)".to_string(),
                     course: None,
                     swd: Some(v),
+                    braking: None,
                     notes: self.notes.clone(),
+                }
+            }
+            Inner::Braking(r) => {
+                let v = r.verdict();
+                let mut notes = self.notes.clone();
+                if r.timed_out {
+                    notes.push(format!("the car did not stop within {:.0} s", r.time_limit));
+                }
+                Verdict {
+                    maneuver: self.name.clone(),
+                    kind: self.kind,
+                    speed_kmh: self.speed_kmh,
+                    finished: self.finished,
+                    // Stopped, and no wheel locked longer than 0.1 s in a row.
+                    passed: self.finished && v.stopped && v.longest_lock_s <= 0.1,
+                    offset_convention: "n/a (no course)".to_string(),
+                    course: None,
+                    swd: None,
+                    braking: Some(v),
+                    notes,
                 }
             }
         }

@@ -27,6 +27,9 @@ pub enum Kind {
     /// FMVSS 126 sine with dwell.
     #[serde(rename = "swd")]
     SineWithDwell,
+    /// Braking: straight (the driver holds the lane) or in a turn (ISO 7975).
+    #[serde(rename = "braking")]
+    Braking,
 }
 
 impl Kind {
@@ -36,6 +39,7 @@ impl Kind {
             Kind::Iso3888_2 => "iso3888-2",
             Kind::LaneChange => "lc",
             Kind::SineWithDwell => "swd",
+            Kind::Braking => "braking",
         }
     }
 }
@@ -291,6 +295,46 @@ pub struct SwdFile {
     pub tail_s: f64,
 }
 
+/// `[braking]`: when and how hard the brake comes on.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BrakingFile {
+    /// Distance travelled at the entry speed before the brake comes on \[m].
+    pub brake_at_m: f64,
+    /// Pedal, 0..1 (1 = full).
+    #[serde(default = "d_one")]
+    pub pedal: f64,
+    /// Time of the pedal's rise to `pedal` \[s].
+    #[serde(default = "d_pedal_rise")]
+    pub pedal_rise_s: f64,
+    /// The run ends when the car is slower than this [km/h].
+    #[serde(default = "d_stop")]
+    pub stop_kmh: f64,
+    /// Braking in a turn (ISO 7975): the circle's radius \[m]; the steering
+    /// wheel is held from the brake's onset on.
+    #[serde(default)]
+    pub radius_m: Option<f64>,
+    #[serde(default = "d_side")]
+    pub direction: Side,
+    /// The turn's pure-pursuit preview time \[s].
+    #[serde(default = "d_preview_time")]
+    pub preview_s: f64,
+    /// Where the course marks something (the road's step) \[m], for the verdict and plots.
+    #[serde(default)]
+    pub marker_x_m: Option<f64>,
+}
+
+/// `[control]`: the controller a run has unless the command line says otherwise.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlFile {
+    /// `none`, `abs`, `abs-force` or `yaw`.
+    pub controller: String,
+    /// `truth`, `estimate` or `conventional` (default `estimate`).
+    #[serde(default)]
+    pub source: Option<String>,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ManeuverFile {
@@ -299,6 +343,12 @@ struct ManeuverFile {
     course: Option<CourseFile>,
     #[serde(default)]
     swd: Option<SwdFile>,
+    #[serde(default)]
+    braking: Option<BrakingFile>,
+    #[serde(default)]
+    road: Vec<crate::road::RoadFile>,
+    #[serde(default)]
+    control: Option<ControlFile>,
     #[serde(default)]
     driver: DriverFile,
     #[serde(default)]
@@ -386,6 +436,12 @@ fn d_multiple() -> f64 {
 fn d_tail() -> f64 {
     2.5
 }
+fn d_pedal_rise() -> f64 {
+    0.1
+}
+fn d_stop() -> f64 {
+    1.0
+}
 
 /// The SWD amplitudes a file's `amplitude_multiple` (or `--swd-amplitude`)
 /// may give, in multiples of A.
@@ -400,6 +456,11 @@ pub struct ManeuverSpec {
     pub header: HeaderFile,
     pub course: Option<CourseFile>,
     pub swd: Option<SwdFile>,
+    pub braking: Option<BrakingFile>,
+    /// The file's roads, in order (`[[road]]`); a run takes the first unless
+    /// told which ([`crate::scenario::Scenario::with_road`]).
+    pub roads: Vec<crate::road::Road>,
+    pub control: Option<ControlFile>,
     pub driver: DriverFile,
     pub speed: SpeedFile,
 }
@@ -429,9 +490,22 @@ impl ManeuverSpec {
             header: file.maneuver,
             course: file.course,
             swd: file.swd,
+            braking: file.braking,
+            roads: Vec::new(),
+            control: file.control,
             driver: file.driver,
             speed: file.speed,
         };
+        let mut spec = spec;
+        let mut roads: Vec<crate::road::Road> = Vec::new();
+        for (i, r) in file.road.iter().enumerate() {
+            let road = r.build(path, text, i)?;
+            if roads.iter().any(|o| o.name == road.name) {
+                return Err(spec.err(Some(text), "road", "name", format!("a second road named `{}`", road.name)));
+            }
+            roads.push(road);
+        }
+        spec.roads = roads;
         spec.validate(text)?;
         Ok(spec)
     }
@@ -523,7 +597,58 @@ impl ManeuverSpec {
         range("speed", "ki", s.ki, 0.0, 10.0)?;
         range("speed", "brake_deadband_kmh", s.brake_deadband_kmh, 0.0, 50.0)?;
 
+        if h.kind != Kind::Braking && self.braking.is_some() {
+            return Err(self.table_err(text, "braking", "only kind = \"braking\" has a [braking] table"));
+        }
+        if let Some(c) = &self.control {
+            let known = ["none", "abs", "abs-force", "yaw"];
+            if !known.contains(&c.controller.as_str()) {
+                return Err(self.err(
+                    t,
+                    "control",
+                    "controller",
+                    format!("unknown controller `{}`: expected one of {}", c.controller, known.join(", ")),
+                ));
+            }
+            if let Some(src) = &c.source
+                && !["truth", "estimate", "conventional"].contains(&src.as_str())
+            {
+                return Err(self.err(
+                    t,
+                    "control",
+                    "source",
+                    format!("unknown source `{src}`: expected truth, estimate or conventional"),
+                ));
+            }
+        }
         match h.kind {
+            Kind::Braking => {
+                if self.course.is_some() || self.swd.is_some() {
+                    return Err(self.table_err(text, "braking", "a braking file has no [course] or [swd]"));
+                }
+                let Some(b) = &self.braking else {
+                    return Err(self.table_err(text, "braking", "kind = \"braking\" needs a [braking] table"));
+                };
+                range("braking", "brake_at_m", b.brake_at_m, 0.0, 5000.0)?;
+                range("braking", "pedal", b.pedal, 0.0, 1.0)?;
+                range("braking", "pedal_rise_s", b.pedal_rise_s, 0.0, 2.0)?;
+                range("braking", "stop_kmh", b.stop_kmh, 0.1, 30.0)?;
+                range("braking", "preview_s", b.preview_s, 0.05, 3.0)?;
+                if let Some(r) = b.radius_m {
+                    range("braking", "radius_m", r, 10.0, 5000.0)?;
+                    if b.brake_at_m > 1.5 * r {
+                        return Err(self.err(
+                            t,
+                            "braking",
+                            "brake_at_m",
+                            format!("{} m on a {} m circle: expected at most 1.5 × radius_m", num(b.brake_at_m), num(r)),
+                        ));
+                    }
+                }
+                if let Some(x) = b.marker_x_m {
+                    range("braking", "marker_x_m", x, -1e5, 1e5)?;
+                }
+            }
             Kind::SineWithDwell => {
                 if self.course.is_some() {
                     return Err(self.table_err(text, "course", "a sine-with-dwell file has no [course]"));

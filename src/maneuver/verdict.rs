@@ -22,6 +22,8 @@ pub struct Verdict {
     pub offset_convention: String,
     pub course: Option<CourseVerdict>,
     pub swd: Option<SwdVerdict>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub braking: Option<super::braking::BrakingVerdict>,
     pub notes: Vec<String>,
 }
 
@@ -126,6 +128,7 @@ pub(crate) fn course_verdict(
             max_cg_path_error_m: s.max_cg_error,
         }),
         swd: None,
+        braking: None,
         notes,
     }
 }

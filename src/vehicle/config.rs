@@ -90,6 +90,13 @@ pub struct BrakeConfig {
     pub max_torque_nm: f64,
     /// Share of the brake torque on the front axle [-].
     pub front_share: f64,
+    /// Brake-line pressure at full pedal [bar]: `max_torque_nm` at this
+    /// pressure, each wheel's torque proportional to its own pressure.
+    pub max_pressure_bar: f64,
+    /// Time constant of each wheel's pressure following its request \[s].
+    pub lag_s: f64,
+    /// Fastest rise or fall of a wheel's pressure [bar/s].
+    pub rate_bar_per_s: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -123,7 +130,7 @@ pub struct TireConfig {
 
 /// The road friction scales a vehicle file (`[road] friction_scale`) or a
 /// `--friction` option may give.
-pub const FRICTION_SCALE_RANGE: std::ops::RangeInclusive<f64> = 0.05..=2.0;
+pub const FRICTION_SCALE_RANGE: std::ops::RangeInclusive<f64> = crate::road::MU_RANGE;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -166,6 +173,9 @@ impl VehicleConfig {
             ("engine_brake_nm", self.driveline.engine_brake_nm, 0.0, 1e4),
             ("max_torque_nm", self.brakes.max_torque_nm, 0.0, 1e5),
             ("front_share", self.brakes.front_share, 0.0, 1.0),
+            ("max_pressure_bar", self.brakes.max_pressure_bar, 1.0, 1000.0),
+            ("lag_s", self.brakes.lag_s, 0.0, 1.0),
+            ("rate_bar_per_s", self.brakes.rate_bar_per_s, 1.0, 1e6),
             ("air_density_kgpm3", self.aero.air_density_kgpm3, 0.0, 2.0),
             ("drag_area_m2", self.aero.drag_area_m2, 0.0, 10.0),
             ("downforce_area_m2", self.aero.downforce_area_m2, -5.0, 20.0),

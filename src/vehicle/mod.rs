@@ -3,7 +3,11 @@
 //! driveline with a differential and a torque/power limit, brakes with a
 //! front/rear split, aero drag and downforce, a spin state per wheel, and
 //! Magic Formula tire forces applied at the contact points. The road is flat
-//! (z = 0) with a friction scaling factor.
+//! (z = 0); its friction ([`crate::road::Road`]) is read under each contact
+//! patch every step and scales that wheel's tire. Each wheel has a hydraulic
+//! brake: its line pressure follows a request (the pedal's, or a
+//! controller's) with a lag and a rate limit, and its torque is proportional
+//! to the pressure.
 //!
 //! Load transfer, roll and pitch come out of the rigid-body dynamics: the
 //! corner forces act at the ground contact points, so the roll centre is at
@@ -12,6 +16,7 @@
 pub mod config;
 
 use crate::error::{Error, InputError, Result};
+use crate::road::Road;
 use crate::tire::{ClampCounts, MagicFormula, MfOptions, Side, SlipInput, SlipLag, TireParams};
 use crate::types::{TireState, Wheel};
 pub use config::VehicleConfig;
@@ -29,6 +34,17 @@ pub struct Controls {
     pub throttle: f64,
     /// Brake pedal 0..1.
     pub brake: f64,
+}
+
+/// What the actuators are asked for in one step: the brake line pressure of
+/// each wheel and a limit on the drive torque. Without a controller it is
+/// the pedal's ([`Vehicle::pedal_request`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorRequest {
+    /// Requested brake pressure per wheel (L1, R1, L2, R2) \[Pa].
+    pub brake_pressure: [f64; 4],
+    /// Largest drive torque at the axle [N·m] (infinite: no limit).
+    pub drive_torque_limit: f64,
 }
 
 /// The chassis state as a driver, a data logger or a test sees it.
@@ -53,6 +69,15 @@ pub struct CarState {
     pub contact_points: [[f64; 2]; 4],
     /// Orientation quaternion (x, y, z, w).
     pub quaternion: [f64; 4],
+    /// The road's friction scale under each contact patch (L1, R1, L2, R2).
+    pub road_mu: [f64; 4],
+    /// Brake line pressure of each wheel \[Pa] (after the lag and rate limit).
+    pub brake_pressure: [f64; 4],
+    /// Each wheel's circumferential speed ω·r_e and its centre's speed along
+    /// its heading [m/s] (a wheel is locked when the first is near 0 while
+    /// the second is not).
+    pub wheel_speed: [f64; 4],
+    pub wheel_ground_speed: [f64; 4],
 }
 
 /// Everything the vehicle needs, resolved: the config and its tire files.
@@ -161,6 +186,13 @@ pub struct Vehicle {
     body: RigidBodyHandle,
     front: MagicFormula,
     rear: MagicFormula,
+    road: Road,
+    /// Each wheel's tire with the friction under its patch (`wheel_mu`).
+    wheel_tires: [MagicFormula; 4],
+    wheel_mu: [f64; 4],
+    /// Brake line pressure per wheel \[Pa] and this step's request.
+    brake_pressure: [f64; 4],
+    request: ActuatorRequest,
     corners: [Corner; 4],
     t: f64,
     controls: Controls,
@@ -243,7 +275,14 @@ impl Vehicle {
         });
 
         let (world, body) = chassis_world(c, dt);
+        let mu = cfg.road.friction_scale;
+        let wheel_tires = [front.clone(), front.clone(), rear.clone(), rear.clone()];
         let mut v = Vehicle {
+            road: Road::uniform(mu),
+            wheel_tires,
+            wheel_mu: [mu; 4],
+            brake_pressure: [0.0; 4],
+            request: ActuatorRequest { brake_pressure: [0.0; 4], drive_torque_limit: f64::INFINITY },
             model,
             world,
             body,
@@ -290,6 +329,7 @@ impl Vehicle {
         self.prev_velocity = velocity;
         self.accel_world = Vector::ZERO;
         self.t = 0.0;
+        self.brake_pressure = [0.0; 4];
         for (k, &fz) in loads.iter().enumerate() {
             let tire = if k < 2 { &self.front } else { &self.rear };
             let re = tire.effective_rolling_radius(fz, speed / 0.25, self.corners[k].pressure);
@@ -305,6 +345,32 @@ impl Vehicle {
 
     pub fn time(&self) -> f64 {
         self.t
+    }
+
+    /// Puts the car on `road`: each wheel's tire takes the friction under its
+    /// contact patch from the next step on.
+    pub fn set_road(&mut self, road: Road) {
+        self.road = road;
+    }
+
+    pub fn road(&self) -> &Road {
+        &self.road
+    }
+
+    /// The pressures the pedal asks for: the same line pressure at every
+    /// wheel, `pedal` × `max_pressure_bar` (the fixed front share is in each
+    /// wheel's torque per pressure).
+    pub fn pedal_request(&self, pedal: f64) -> ActuatorRequest {
+        let p = pedal.clamp(0.0, 1.0) * 1e5 * self.model.config.brakes.max_pressure_bar;
+        ActuatorRequest { brake_pressure: [p; 4], drive_torque_limit: f64::INFINITY }
+    }
+
+    /// Brake torque per pressure of each wheel [N·m/Pa].
+    pub fn brake_gains(&self) -> [f64; 4] {
+        let b = &self.model.config.brakes;
+        let per_pa = b.max_torque_nm / (1e5 * b.max_pressure_bar);
+        let fs = b.front_share;
+        [0.5 * fs, 0.5 * fs, 0.5 * (1.0 - fs), 0.5 * (1.0 - fs)].map(|s| s * per_pa)
     }
 
     pub fn tire_states(&self) -> [TireState; 4] {
@@ -367,6 +433,10 @@ impl Vehicle {
             steer_sw: self.controls.steer_sw,
             contact_points,
             quaternion: [q.x, q.y, q.z, q.w],
+            road_mu: self.wheel_mu,
+            brake_pressure: self.brake_pressure,
+            wheel_speed: self.corners.each_ref().map(|c| c.omega * c.state.re),
+            wheel_ground_speed: self.corners.each_ref().map(|c| c.state.vx),
         }
     }
 
@@ -382,8 +452,26 @@ impl Vehicle {
         }
     }
 
-    /// Advances the car by one step with these controls.
+    /// Advances the car by one step with these controls, the brakes asked
+    /// for by the pedal.
     pub fn step(&mut self, controls: Controls) -> Result<()> {
+        let request = self.pedal_request(controls.brake);
+        self.step_with(controls, &request)
+    }
+
+    /// Advances the car by one step: steering and throttle from `controls`,
+    /// each wheel's brake pressure following `request` (its lag and rate
+    /// limit), the drive torque within the request's limit.
+    pub fn step_with(&mut self, controls: Controls, request: &ActuatorRequest) -> Result<()> {
+        let b = &self.model.config.brakes;
+        let p_max = 1e5 * b.max_pressure_bar;
+        let follow = if b.lag_s > 0.0 { 1.0 - (-self.dt / b.lag_s).exp() } else { 1.0 };
+        let rate = 1e5 * b.rate_bar_per_s * self.dt;
+        for (p, &req) in self.brake_pressure.iter_mut().zip(&request.brake_pressure) {
+            let req = if req.is_finite() { req.clamp(0.0, p_max) } else { 0.0 };
+            *p += ((req - *p) * follow).clamp(-rate, rate);
+        }
+        self.request = *request;
         let max_sw = self.model.config.steering.max_steering_wheel_deg.to_radians();
         self.controls = Controls {
             steer_sw: controls.steer_sw.clamp(-max_sw, max_sw),
@@ -542,20 +630,33 @@ impl Vehicle {
         let throttle = self.controls.throttle;
         let rear_speed = 0.5 * (self.corners[2].omega + self.corners[3].omega);
         let power_limited = dl.max_power_w / rear_speed.abs().max(1.0);
-        let mut axle_torque = throttle * dl.max_axle_torque_nm.min(power_limited);
+        let limit = self.request.drive_torque_limit.max(0.0);
+        let mut axle_torque = (throttle * dl.max_axle_torque_nm.min(power_limited)).min(limit);
         if throttle <= 0.0 && rear_speed > 1.0 {
             axle_torque -= dl.engine_brake_nm;
         }
         let coupling = dl.diff_coupling_nms * (self.corners[2].omega - self.corners[3].omega);
         let drive = [0.0, 0.0, 0.5 * axle_torque - 0.5 * coupling, 0.5 * axle_torque + 0.5 * coupling];
-        let brake_total = self.controls.brake * cfg.brakes.max_torque_nm;
-        let fs = cfg.brakes.front_share;
-        let brake = [0.5 * fs, 0.5 * fs, 0.5 * (1.0 - fs), 0.5 * (1.0 - fs)].map(|s| s * brake_total);
+        let gains = self.brake_gains();
+        let brake: [f64; 4] = std::array::from_fn(|k| self.brake_pressure[k] * gains[k]);
+
+        // The road under each patch: a wheel's tire is rebuilt only when the
+        // friction under it changes.
+        for (k, point) in points.iter().enumerate() {
+            let mu = self.road.mu_at(point.x, point.y);
+            if mu != self.wheel_mu[k] {
+                let params = self.model.tire_params(Wheel::ALL[k]);
+                let tires = &self.model.config.tires;
+                let options = MfOptions { alpha_star: tires.alpha_star, limit_checks: tires.limit_checks };
+                self.wheel_tires[k] = MagicFormula::new(scaled_friction(params, mu), options);
+                self.wheel_mu[k] = mu;
+            }
+        }
 
         let mut out = [(Vector::ZERO, Vector::ZERO, 0.0); 4];
         let t = self.t + dt;
         for k in 0..4 {
-            let tire = if k < 2 { &self.front } else { &self.rear };
+            let tire = &self.wheel_tires[k];
             let c = &mut self.corners[k];
             let steer = match c.wheel {
                 Wheel::L1 => steer_l,

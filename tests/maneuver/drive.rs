@@ -136,6 +136,7 @@ impl Bicycle {
                 p(-self.b, self.track_r / 2.0),
                 p(-self.b, -self.track_r / 2.0),
             ],
+            ..Default::default()
         }
     }
 }
