@@ -7,7 +7,8 @@
 //! - the reference speed v_ref: the truth (`truth`); the fastest wheel,
 //!   falling no faster than an adaptive deceleration bound (`conventional`);
 //!   the fastest wheel, falling at the deceleration the estimated forces
-//!   give, ΣF̂x/m (`estimate`);
+//!   give, ΣF̂x/m + 0.3 g, while every wheel's estimate is inside its calibration,
+//!   and as the conventional one otherwise (`estimate`);
 //! - `abs-force` only, the friction µ under each wheel, which sets the target
 //!   slip (the tire's peak slip scales with the road's friction) and a
 //!   pressure ceiling (the brake torque the tire can carry, µ·Fz·r): the true
@@ -22,49 +23,45 @@ use super::{
 
 /// Below this reference speed \[m/s] the ABS lets the driver's pressure through.
 const MIN_SPEED: f64 = 2.0;
-/// Pressure law gains [Pa/s per unit slip]: release and build.
-const K_RELEASE: f64 = 4.0e7;
-const K_BUILD: f64 = 1.5e7;
+/// Pressure law [Pa/s]: release at K_RELEASE per unit slip over the
+/// target; build at BUILD_BASE plus K_BUILD per unit slip under it.
+const K_RELEASE: f64 = 2.0e9;
+const K_BUILD: f64 = 5.0e8;
+const BUILD_BASE: f64 = 2.0e7;
 
 /// The reference speed of the source.
 #[derive(Debug, Clone)]
 pub struct ReferenceSpeed {
     source: Source,
     v: Option<f64>,
-    /// The deceleration bound of the conventional reference [m/s²], adapted.
-    decel: f64,
-    /// Last step's deceleration of the reference [m/s²].
+    /// Last step's rate of change of the reference [m/s²].
     pub accel: f64,
 }
 
 impl ReferenceSpeed {
     pub fn new(source: Source) -> ReferenceSpeed {
-        ReferenceSpeed { source, v: None, decel: 1.0 * G, accel: 0.0 }
+        ReferenceSpeed { source, v: None, accel: 0.0 }
     }
 
-    /// Updates and returns v_ref [m/s].
+    /// Updates and returns v_ref [m/s]: the truth, or the fastest wheel
+    /// falling no faster than the deceleration the source allows (the
+    /// estimated forces' plus 0.3 g when every wheel's estimate is inside
+    /// its calibration, at most the dry road's; otherwise the dry road's
+    /// peak, 1.1 µ_peak·g).
     pub fn update(&mut self, input: &ControlInput<'_>) -> f64 {
         let car = input.car;
         let wheel_v: [f64; 4] = std::array::from_fn(|k| input.sensors.wheel_speed[k] * car.wheel_radius[k]);
         let fastest = wheel_v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let prev = self.v.unwrap_or(fastest);
+        let dry = 1.1 * G * car.peak_mu.iter().sum::<f64>() / 4.0;
         let v = match (self.source, input.truth, input.tires) {
             (Source::Truth, Some(truth), _) => truth.vx,
-            (Source::Estimate, _, Some(tires)) if estimated_decel(tires, car).is_some() => {
-                let a = estimated_decel(tires, car).unwrap_or(0.0);
-                fastest.max(prev - (a + 0.05 * G).max(0.0) * input.dt)
+            (Source::Estimate, _, Some(tires)) => {
+                // The estimates lag the force by up to a revolution: a margin.
+                let a = estimated_decel(tires, car).map_or(dry, |a| (a + 0.3 * G).clamp(0.3 * G, dry));
+                fastest.max(prev - a * input.dt)
             }
-            _ => {
-                let v = fastest.max(prev - self.decel * input.dt);
-                // Adapt the bound to the deceleration the fastest wheel shows
-                // while it sets the reference (it is the nearest to rolling).
-                if fastest >= prev - self.decel * input.dt && input.dt > 0.0 {
-                    let a = ((prev - fastest) / input.dt).clamp(0.0, 2.0 * G);
-                    let k = input.dt / 0.3;
-                    self.decel += k * ((a + 0.25 * G).clamp(0.3 * G, 2.0 * G) - self.decel);
-                }
-                v
-            }
+            _ => fastest.max(prev - dry * input.dt),
         };
         self.accel = if input.dt > 0.0 && self.v.is_some() { (v - prev) / input.dt } else { 0.0 };
         self.v = Some(v);
@@ -72,16 +69,21 @@ impl ReferenceSpeed {
     }
 }
 
+/// Whether a held estimate may be used as it is: fresh, fault-free and
+/// inside what the estimator was calibrated on.
+pub fn usable(view: &TireView) -> bool {
+    view.held.is_some_and(|e| view.age <= 0.15 && e.quality.is_fault_free() && e.validity.inside)
+}
+
 /// The car's deceleration [m/s²] from the estimated longitudinal forces, when
-/// every wheel has a fresh, fault-free estimate.
+/// every wheel's estimate is [`usable`].
 pub fn estimated_decel(tires: &[TireView; 4], car: &CarConstants) -> Option<f64> {
     let mut sum = 0.0;
     for v in tires {
-        let e = v.held.as_ref()?;
-        if v.age > 0.15 || !e.quality.is_fault_free() || !e.fx.is_finite() {
+        if !usable(v) {
             return None;
         }
-        sum += e.fx;
+        sum += v.held.as_ref()?.fx;
     }
     Some(-sum / car.mass)
 }
@@ -89,9 +91,11 @@ pub fn estimated_decel(tires: &[TireView; 4], car: &CarConstants) -> Option<f64>
 /// The friction scale (against the tire's own dry peak `peak_mu`) that a
 /// wheel's estimated forces imply: |F̂|/F̂z over the dry peak. A lower bound
 /// of the road's friction, reached when the wheel saturates.
+/// None unless the estimate is [`usable`] (a force the estimator clamped at
+/// its calibration's edge says nothing of the road).
 pub fn friction_from_forces(view: &TireView, peak_mu: f64) -> Option<f64> {
     let e = view.held.as_ref()?;
-    if view.age > 0.15 || !e.quality.is_fault_free() || !(e.fz > 100.0) {
+    if !usable(view) || !(e.fz > 100.0) {
         return None;
     }
     Some((e.fx.hypot(e.fy) / e.fz) / peak_mu)
@@ -132,8 +136,8 @@ impl SlipLoop {
             self.p = driver.min(ceiling);
         }
         let e = target - slip;
-        let k = if e < 0.0 { K_RELEASE } else { K_BUILD };
-        self.p = (self.p + k * e * dt).clamp(0.0, driver.min(ceiling));
+        let rate = if e < 0.0 { K_RELEASE * e } else { BUILD_BASE + K_BUILD * e };
+        self.p = (self.p + rate * dt).clamp(0.0, driver.min(ceiling));
         self.p
     }
 }

@@ -3,7 +3,9 @@
 //! estimate and the now-cast), `features.csv` (one row per passage) and `estimates.csv` (one
 //! row per estimate: its instant, when it was released, the estimate and the
 //! truth at its instant, the grip estimate and the truth's utilization, the
-//! validity: `inside` 0/1 and `region` unknown/below/near/peak). Written to temp files
+//! validity: `inside` 0/1 and `region` unknown/below/near/peak) and `control.csv` (one row per
+//! step: the road's friction under each patch, each wheel's brake pressure
+//! and, with a controller, what it read and what it asked for). Written to temp files
 //! and renamed when the run ends, so a failed run leaves no partial file.
 //!
 //! Numbers are written in Rust's shortest round-trip form (`{}` of an f64:
@@ -106,6 +108,9 @@ pub struct CsvRecorder {
     series: BufWriter<std::fs::File>,
     features: BufWriter<std::fs::File>,
     estimates: BufWriter<std::fs::File>,
+    control: BufWriter<std::fs::File>,
+    /// This step's controller record, written with the step's row.
+    pending: Option<crate::control::ControlRecord>,
     line: String,
     error: Option<std::io::Error>,
     /// The folder did not exist before this recorder (removed again, if
@@ -113,7 +118,33 @@ pub struct CsvRecorder {
     made_dir: bool,
 }
 
-const FILES: [&str; 3] = ["timeseries.csv", "features.csv", "estimates.csv"];
+const FILES: [&str; 4] = ["timeseries.csv", "features.csv", "estimates.csv", "control.csv"];
+
+/// The header of `control.csv`.
+fn control_header() -> String {
+    let mut h = String::from("t,controller,source");
+    let per_wheel = [
+        "road_mu",
+        "brake_pressure",
+        "driver_pressure",
+        "cmd_pressure",
+        "sensor_wheel_speed",
+        "slip",
+        "target_slip",
+        "ctl_mu",
+        "in_est_fx",
+        "in_est_fz",
+        "in_est_alpha",
+        "in_mu_hat",
+    ];
+    for c in per_wheel {
+        for w in Wheel::ALL {
+            let _ = write!(h, ",{w}_{c}");
+        }
+    }
+    h.push_str(",sensor_yaw_rate,sensor_ay,sensor_steer_sw,v_ref,yaw_rate_ref,drive_torque_limit");
+    h
+}
 
 fn tmp(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!(".{name}.tmp{}", std::process::id()))
@@ -157,11 +188,15 @@ impl CsvRecorder {
         }
         eh.push_str(",fresh,est_grip,true_grip,inside,region");
         writeln!(estimates, "{eh}")?;
+        let mut control = BufWriter::new(create(dir, "control.csv")?);
+        writeln!(control, "{}", control_header())?;
         Ok(CsvRecorder {
             dir: dir.to_path_buf(),
             series,
             features,
             estimates,
+            control,
+            pending: None,
             line: String::with_capacity(4096),
             error: None,
             made_dir,
@@ -175,7 +210,7 @@ impl CsvRecorder {
         if let Some(e) = self.error.take() {
             return Err(failed(e).into());
         }
-        for w in [&mut self.series, &mut self.features, &mut self.estimates] {
+        for w in [&mut self.series, &mut self.features, &mut self.estimates, &mut self.control] {
             w.flush().map_err(failed)?;
         }
         for name in FILES {
@@ -269,7 +304,68 @@ impl CsvRecorder {
     }
 }
 
+impl CsvRecorder {
+    /// One row of `control.csv`: the car's road and brakes, the controller's record.
+    fn control_row(&mut self, car: &CarState) {
+        let rec = self.pending.take();
+        let mut l = String::with_capacity(1024);
+        let _ = write!(l, "{}", car.t);
+        match &rec {
+            Some(r) => {
+                let _ = write!(l, ",{},{}", r.spec.kind.as_str(), r.spec.source.as_str());
+            }
+            None => l.push_str(",none,"),
+        }
+        let nan = [f64::NAN; 4];
+        let columns: [[f64; 4]; 12] = match &rec {
+            Some(r) => [
+                car.road_mu,
+                car.brake_pressure,
+                r.driver_pressure,
+                r.output.brake_pressure,
+                r.sensors.wheel_speed,
+                r.telemetry.slip,
+                r.telemetry.target_slip,
+                r.telemetry.mu,
+                r.estimate_inputs.map(|e| e[0]),
+                r.estimate_inputs.map(|e| e[1]),
+                r.estimate_inputs.map(|e| e[2]),
+                r.estimate_inputs.map(|e| e[3]),
+            ],
+            None => [car.road_mu, car.brake_pressure, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan],
+        };
+        let tail = match &rec {
+            Some(r) => [
+                r.sensors.yaw_rate,
+                r.sensors.ay,
+                r.sensors.steer_sw,
+                r.telemetry.v_ref,
+                r.telemetry.yaw_rate_ref,
+                r.output.drive_torque_limit,
+            ],
+            None => [f64::NAN; 6],
+        };
+        for v in columns.iter().flatten().chain(tail.iter()) {
+            if v.is_finite() {
+                let _ = write!(l, ",{v}");
+            } else {
+                l.push(',');
+            }
+        }
+        l.push('\n');
+        if self.error.is_none()
+            && let Err(e) = self.control.write_all(l.as_bytes())
+        {
+            self.error = Some(e);
+        }
+    }
+}
+
 impl StepObserver for CsvRecorder {
+    fn control(&mut self, record: &crate::control::ControlRecord) {
+        self.pending = Some(*record);
+    }
+
     fn initial(&mut self, car: &CarState, tires: &[TireState; 4]) {
         self.row(car.t, Some(car), None, tires, &[None; 4], &[None; 4]);
     }
@@ -283,6 +379,7 @@ impl StepObserver for CsvRecorder {
         nowcast: &[Option<Estimate>; 4],
     ) {
         self.row(car.t, Some(car), Some(controls), tires, held, nowcast);
+        self.control_row(car);
     }
 
     fn features(&mut self, f: &Features) {

@@ -123,6 +123,9 @@ impl cosim::StepObserver for Fanout<'_> {
     fn features(&mut self, f: &crate::types::Features) {
         self.0.iter_mut().for_each(|o| o.features(f));
     }
+    fn control(&mut self, r: &crate::control::ControlRecord) {
+        self.0.iter_mut().for_each(|o| o.control(r));
+    }
     fn estimate(
         &mut self,
         e: &crate::types::Estimate,
