@@ -49,6 +49,7 @@ pub mod tables;
 pub mod tire;
 pub mod trends;
 pub mod types;
+pub mod value;
 pub mod vehicle;
 pub mod vehicle_file;
 

@@ -107,6 +107,13 @@ struct SweepArgs {
     /// with this sweep's tables, e.g. `--markdown-into docs/accuracy.md`.
     #[arg(long = "markdown-into", value_name = "FILE")]
     markdown_into: Option<PathBuf>,
+    /// The value table instead of the accuracy tables: the braking maneuvers (default
+    /// braking-straight, braking-split, braking-step, braking-turn) on each of their roads, with
+    /// no controller and with each built-in controller fed by the truth, the estimates and the
+    /// conventional sensors (docs/control.md). With --json/--out the JSON
+    /// control[maneuver][road][controller][source]; with --plots, control.png.
+    #[arg(long, conflicts_with_all = ["gate", "shard", "markdown_into", "rrd_dir"])]
+    control: bool,
     #[command(flatten)]
     route: RouteArgs,
 }
@@ -214,7 +221,55 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
+fn cmd_value(a: &SweepArgs) -> Result<()> {
+    let default: Vec<String> = ["dlc", "lc", "swd"].map(String::from).to_vec();
+    let maneuvers = if a.maneuvers == default {
+        itire::value::BRAKING_SET.map(String::from).to_vec()
+    } else {
+        a.maneuvers.clone()
+    };
+    if a.route.friction.is_some() || a.route.road.is_some() || a.route.controller.is_some() || a.route.source.is_some()
+    {
+        return Err(Error::usage(
+            "sweep --control runs every road of each maneuver file with every controller and source: \
+             --friction, --road, --controller and --source do not apply",
+        ));
+    }
+    let spec = itire::value::ValueSpec {
+        maneuvers,
+        vehicle: a.vehicle.clone().unwrap_or_else(default_vehicle_path),
+        seed: a.seed,
+        sensor_preset: a.sensor.clone(),
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(sweep::MAX_JOBS)));
+    if let Some(path) = &a.out {
+        itire::error::check_output_file(path)?;
+    }
+    if let Some(dir) = &a.plots {
+        itire::error::create_dir_all(dir)?;
+    }
+    let report = itire::value::run(&spec, jobs)?;
+    let json = serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?;
+    if let Some(path) = &a.out {
+        write_atomic(path, json.as_bytes())?;
+    }
+    if let Some(dir) = &a.plots {
+        itire::value::figure(&dir.join("control.png"), &report)?;
+    }
+    if a.json {
+        itire::outln!("{json}")?;
+    } else {
+        itire::outln!("{}", itire::value::to_markdown(&report))?;
+    }
+    Ok(())
+}
+
 fn cmd_sweep(a: &SweepArgs) -> Result<()> {
+    if a.control {
+        return cmd_value(a);
+    }
     let spec = SweepSpec {
         maneuvers: a.maneuvers.clone(),
         speeds_kmh: a.speeds.clone(),

@@ -13,7 +13,7 @@ static FONT: OnceLock<bool> = OnceLock::new();
 
 /// plotters' ab_glyph backend needs a font: DejaVu Sans from the system
 /// (Debian `fonts-dejavu-core`).
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     let ok = *FONT.get_or_init(|| {
         for path in [
             "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
@@ -42,7 +42,7 @@ fn plot_err<E: std::fmt::Display>(e: E) -> Error {
 
 /// Draws a PNG into a temp file beside `path`, then renames it into place: a
 /// failure (a full disk) names the file and leaves no temp file behind.
-fn write_png(
+pub(crate) fn write_png(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<()>,

@@ -7,8 +7,7 @@
 //! slower than `stop_kmh`. The verdict ([`BrakingVerdict`]) measures from the
 //! brake's onset: stopping distance, mean deceleration, time with any wheel
 //! locked and the longest lock of one wheel, heading and lateral deviation
-//! from the onset, peak yaw rate (in a turn: its deviation from the
-//! steady-state yaw rate at the onset).
+//! from the onset, peak yaw rate.
 
 use serde::Serialize;
 
@@ -44,8 +43,8 @@ pub struct BrakingVerdict {
     pub heading_dev_deg: f64,
     /// Largest lateral move from the onset \[m] (in a turn: radial).
     pub lateral_dev_m: f64,
-    /// Peak |yaw rate| during braking [deg/s] (in a turn: of its deviation
-    /// from the yaw rate at the onset).
+    /// Peak |yaw rate| during braking [deg/s] (in a turn it starts at the
+    /// circle's steady-state yaw rate).
     pub peak_yaw_rate_dps: f64,
 }
 
@@ -73,7 +72,6 @@ struct Onset {
     travelled: f64,
     heading: f64,
     lateral: f64,
-    yaw_rate: f64,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -173,7 +171,6 @@ impl BrakingRun {
                 travelled: self.travelled,
                 heading,
                 lateral,
-                yaw_rate: obs.yaw_rate,
             });
             self.verdict.brake_onset_s = Some(t);
             self.verdict.brake_speed_kmh = Some(obs.vx * 3.6);
@@ -215,8 +212,7 @@ impl BrakingRun {
         }
         v.heading_dev_deg = v.heading_dev_deg.max(wrap(heading - on.heading).abs().to_degrees());
         v.lateral_dev_m = v.lateral_dev_m.max((lateral - on.lateral).abs());
-        let yaw = if self.file.radius_m.is_some() { obs.yaw_rate - on.yaw_rate } else { obs.yaw_rate };
-        v.peak_yaw_rate_dps = v.peak_yaw_rate_dps.max(yaw.abs().to_degrees());
+        v.peak_yaw_rate_dps = v.peak_yaw_rate_dps.max(obs.yaw_rate.abs().to_degrees());
         let stopped = obs.vx < self.file.stop_kmh / 3.6;
         if stopped {
             v.stopped = true;
