@@ -278,7 +278,8 @@ pub fn car_constants(s: &Scenario) -> control::CarConstants {
         }
         peak_slip[k] = at;
         peak_mu[k] = best / loads[k];
-        wheel_radius[k] = mf.effective_rolling_radius(loads[k], 20.0 / v.tire_params(w).unloaded_radius, v.pressure(w));
+        wheel_radius[k] =
+            mf.effective_rolling_radius(loads[k], 20.0 / v.tire_params(w).unloaded_radius, v.pressure(w));
     }
     let mut gains = [0.0; 4];
     let per_pa = b.max_torque_nm / (1e5 * b.max_pressure_bar);
@@ -295,7 +296,12 @@ pub fn car_constants(s: &Scenario) -> control::CarConstants {
         yaw_inertia: c.yaw_inertia_kgm2,
         steering_ratio: v.config.steering.ratio,
         wheel_radius,
-        spin_inertia: [tires.spin_inertia_front_kgm2, tires.spin_inertia_front_kgm2, tires.spin_inertia_rear_kgm2, tires.spin_inertia_rear_kgm2],
+        spin_inertia: [
+            tires.spin_inertia_front_kgm2,
+            tires.spin_inertia_front_kgm2,
+            tires.spin_inertia_rear_kgm2,
+            tires.spin_inertia_rear_kgm2,
+        ],
         brake_gain: gains,
         max_pressure: 1e5 * b.max_pressure_bar,
         understeer_gradient: s.maneuver.driver.understeer_gradient_deg_per_g.to_radians() / 9.81,
@@ -530,7 +536,11 @@ struct VehicleLoop<'a> {
 impl VehicleLoop<'_> {
     /// The maneuver reads the car and sets the inputs, the controller (with
     /// `held`, each wheel's held estimate) sets the brakes, the car advances.
-    fn step(&mut self, clock: &mut Option<PhaseClock>, held: Option<[Option<Estimate>; 4]>) -> Result<StepRecord> {
+    fn step(
+        &mut self,
+        clock: &mut Option<PhaseClock>,
+        held: Option<[Option<Estimate>; 4]>,
+    ) -> Result<StepRecord> {
         let s = self.s;
         if self.state.t > s.car.settings.max_duration {
             return Err(Error::simulation(

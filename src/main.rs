@@ -228,7 +228,10 @@ fn cmd_value(a: &SweepArgs) -> Result<()> {
     } else {
         a.maneuvers.clone()
     };
-    if a.route.friction.is_some() || a.route.road.is_some() || a.route.controller.is_some() || a.route.source.is_some()
+    if a.route.friction.is_some()
+        || a.route.road.is_some()
+        || a.route.controller.is_some()
+        || a.route.source.is_some()
     {
         return Err(Error::usage(
             "sweep --control runs every road of each maneuver file with every controller and source: \

@@ -161,7 +161,10 @@ impl RoadFile {
         let unused = |fields: &[(&str, bool)]| -> Result<(), InputError> {
             for (field, present) in fields {
                 if *present {
-                    return Err(err(field, format!("does not apply to a {:?} road", self.kind).to_lowercase()));
+                    return Err(err(
+                        field,
+                        format!("does not apply to a {:?} road", self.kind).to_lowercase(),
+                    ));
                 }
             }
             Ok(())
@@ -261,11 +264,12 @@ mod tests {
 
     #[test]
     fn kinds_give_the_friction_under_a_point() {
-        let r = road("[[road]]\nname = \"split\"\nkind = \"split\"\nleft_mu = 1.0\nright_mu = 0.3\n").unwrap();
+        let r =
+            road("[[road]]\nname = \"split\"\nkind = \"split\"\nleft_mu = 1.0\nright_mu = 0.3\n").unwrap();
         assert_eq!(r.mu_at(10.0, 0.5), 1.0);
         assert_eq!(r.mu_at(10.0, -0.5), 0.3);
-        let r =
-            road("[[road]]\nname = \"s\"\nkind = \"step\"\nmu = 1.0\nafter_mu = 0.5\nstep_x_m = 80.0\n").unwrap();
+        let r = road("[[road]]\nname = \"s\"\nkind = \"step\"\nmu = 1.0\nafter_mu = 0.5\nstep_x_m = 80.0\n")
+            .unwrap();
         assert_eq!(r.mu_at(79.9, 0.0), 1.0);
         assert_eq!(r.mu_at(80.0, 3.0), 0.5);
         let r = road(
@@ -278,7 +282,8 @@ mod tests {
 
     #[test]
     fn bad_roads_name_file_line_and_field() {
-        let e = road("[[road]]\nname = \"s\"\nkind = \"split\"\nleft_mu = 1.0\nright_mu = 7.0\n").unwrap_err();
+        let e =
+            road("[[road]]\nname = \"s\"\nkind = \"split\"\nleft_mu = 1.0\nright_mu = 7.0\n").unwrap_err();
         assert_eq!(e.field.as_deref(), Some("road[0].right_mu"));
         assert_eq!(e.line, Some(5));
         assert!(e.message.contains("expected 0.05 ..= 2"), "{e}");

@@ -394,7 +394,14 @@ impl Scenario {
             Some(c) => crate::control::ControllerSpec::parse(&c.controller, c.source.as_deref())
                 .map_err(|m| maneuver.field_err("control", "controller", m))?,
         };
-        Ok(Scenario { car, maneuver_path: maneuver_path.to_path_buf(), maneuver, speed_kmh, road, controller })
+        Ok(Scenario {
+            car,
+            maneuver_path: maneuver_path.to_path_buf(),
+            maneuver,
+            speed_kmh,
+            road,
+            controller,
+        })
     }
 
     /// The scenario on a road of friction scale `friction` ([`CarSetup::with_road_friction`]):

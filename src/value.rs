@@ -133,7 +133,8 @@ impl SettleWatch {
 pub fn run(spec: &ValueSpec, jobs: usize) -> Result<ValueReport> {
     let mut scenarios = Vec::new();
     for m in &spec.maneuvers {
-        let base = Scenario::load(&spec.vehicle, &maneuver_path(m), None, spec.seed, spec.sensor_preset.as_deref())?;
+        let base =
+            Scenario::load(&spec.vehicle, &maneuver_path(m), None, spec.seed, spec.sensor_preset.as_deref())?;
         if base.maneuver.kind() != crate::maneuver::Kind::Braking {
             return Err(Error::usage(format!(
                 "--control: {m} is not a braking maneuver (kind = \"braking\"); the braking set is {}",
@@ -212,7 +213,9 @@ pub fn to_markdown(report: &ValueReport) -> String {
          (longest lock) / heading deviation [deg] / peak yaw rate [deg/s]\n\n",
         report.seed, report.sensor_preset
     ));
-    out.push_str("| maneuver | road | controller | truth | estimate | conventional |\n|---|---|---|---|---|---|\n");
+    out.push_str(
+        "| maneuver | road | controller | truth | estimate | conventional |\n|---|---|---|---|---|---|\n",
+    );
     for (m, roads) in &report.control {
         for (road, ctls) in roads {
             let mut order: Vec<&String> = ctls.keys().collect();
@@ -232,7 +235,10 @@ pub fn to_markdown(report: &ValueReport) -> String {
                     })
                 };
                 if c == "none" {
-                    out.push_str(&format!("| {m} | {road} | none | {} (no controller) | | |\n", cell("none")));
+                    out.push_str(&format!(
+                        "| {m} | {road} | none | {} (no controller) | | |\n",
+                        cell("none")
+                    ));
                 } else {
                     out.push_str(&format!(
                         "| {m} | {road} | {c} | {} | {} | {} |\n",
@@ -306,7 +312,10 @@ pub fn figure(path: &std::path::Path, report: &ValueReport) -> Result<()> {
                 .iter()
                 .enumerate()
                 .filter_map(|(i, (c, s))| {
-                    cells.get(c).and_then(|m| m.get(s)).map(|x| (i, x.stopping_distance_m, x.longest_lock_s > 0.1, s.as_str()))
+                    cells
+                        .get(c)
+                        .and_then(|m| m.get(s))
+                        .map(|x| (i, x.stopping_distance_m, x.longest_lock_s > 0.1, s.as_str()))
                 })
                 .collect();
             let top = values.iter().map(|v| v.1).filter(|v| v.is_finite()).fold(1.0, f64::max) * 1.15;
@@ -345,7 +354,10 @@ pub fn figure(path: &std::path::Path, report: &ValueReport) -> Result<()> {
                     .map_err(|e| err(&e))?;
                 if locked {
                     chart
-                        .draw_series(std::iter::once(Rectangle::new([(x0, 0.0), (x1, v)], WHITE.stroke_width(3))))
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [(x0, 0.0), (x1, v)],
+                            WHITE.stroke_width(3),
+                        )))
                         .map_err(|e| err(&e))?;
                 }
             }

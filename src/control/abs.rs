@@ -17,8 +17,8 @@
 //!   from a wheel-dynamics force observer, (gain·p − I·ω̇)/r (`conventional`).
 
 use super::{
-    CarConstants, ControlInput, ControlOutput, ControlTelemetry, Controller, ControllerKind, ControllerSpec, G,
-    Source, TireView,
+    CarConstants, ControlInput, ControlOutput, ControlTelemetry, Controller, ControllerKind, ControllerSpec,
+    G, Source, TireView,
 };
 
 /// Below this reference speed \[m/s] the ABS lets the driver's pressure through.
@@ -270,7 +270,8 @@ impl ForceAbs {
                     self.omega_dot[k] += (input.dt / 0.01).min(1.0) * (d - self.omega_dot[k]);
                 }
                 self.omega_f[k] = Some(wf);
-                let torque = car.brake_gain[k] * input.brake_pressure[k] + car.spin_inertia[k] * self.omega_dot[k];
+                let torque =
+                    car.brake_gain[k] * input.brake_pressure[k] + car.spin_inertia[k] * self.omega_dot[k];
                 let fx = (torque / car.wheel_radius[k]).max(0.0);
                 let observed = Some(fx / fz_model / car.peak_mu[k]);
                 (self.trackers[k].update(observed, saturated, input.dt), fz_model)
@@ -295,7 +296,8 @@ impl Controller for ForceAbs {
             // The peak slip scales with the friction (the slip stiffness does not).
             let target = (car.peak_slip[k] * mu).clamp(0.03, 0.25);
             // The torque the tire can carry, with a margin for the load's swing.
-            let ceiling = 1.15 * mu * car.peak_mu[k] * fz * car.wheel_radius[k] / car.brake_gain[k].max(1e-12);
+            let ceiling =
+                1.15 * mu * car.peak_mu[k] * fz * car.wheel_radius[k] / car.brake_gain[k].max(1e-12);
             out[k] = self.loops[k].step(input.driver_pressure[k], ceiling, slip[k], target, v_ref, input.dt);
             self.telemetry.target_slip[k] = target;
             self.telemetry.mu[k] = mu;

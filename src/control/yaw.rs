@@ -19,8 +19,8 @@
 
 use super::abs::{Abs, friction_from_forces};
 use super::{
-    CarConstants, ControlInput, ControlOutput, ControlTelemetry, Controller, ControllerKind, ControllerSpec, G,
-    Source,
+    CarConstants, ControlInput, ControlOutput, ControlTelemetry, Controller, ControllerKind, ControllerSpec,
+    G, Source,
 };
 
 /// Dead band on the yaw-rate error \[rad/s].
@@ -107,7 +107,9 @@ impl Controller for YawControl {
         let rear_alpha = match (input.truth, input.tires) {
             (Some(t), _) => Some(0.5 * (t.tires[2].alpha + t.tires[3].alpha)),
             (None, Some(tires)) => match (tires[2].held, tires[3].held) {
-                (Some(a), Some(b)) if tires[2].age < 0.15 && tires[3].age < 0.15 => Some(0.5 * (a.alpha + b.alpha)),
+                (Some(a), Some(b)) if tires[2].age < 0.15 && tires[3].age < 0.15 => {
+                    Some(0.5 * (a.alpha + b.alpha))
+                }
                 _ => None,
             },
             _ => None,

@@ -165,13 +165,7 @@ impl BrakingRun {
         let (heading, lateral) = self.course_frame(obs);
         let (wheelbase, ratio, usg) = self.geometry;
         if self.onset.is_none() && self.travelled >= self.file.brake_at_m {
-            self.onset = Some(Onset {
-                t,
-                v: obs.vx,
-                travelled: self.travelled,
-                heading,
-                lateral,
-            });
+            self.onset = Some(Onset { t, v: obs.vx, travelled: self.travelled, heading, lateral });
             self.verdict.brake_onset_s = Some(t);
             self.verdict.brake_speed_kmh = Some(obs.vx * 3.6);
             if self.file.radius_m.is_some() {

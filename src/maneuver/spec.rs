@@ -501,7 +501,12 @@ impl ManeuverSpec {
         for (i, r) in file.road.iter().enumerate() {
             let road = r.build(path, text, i)?;
             if roads.iter().any(|o| o.name == road.name) {
-                return Err(spec.err(Some(text), "road", "name", format!("a second road named `{}`", road.name)));
+                return Err(spec.err(
+                    Some(text),
+                    "road",
+                    "name",
+                    format!("a second road named `{}`", road.name),
+                ));
             }
             roads.push(road);
         }
@@ -627,7 +632,11 @@ impl ManeuverSpec {
                     return Err(self.table_err(text, "braking", "a braking file has no [course] or [swd]"));
                 }
                 let Some(b) = &self.braking else {
-                    return Err(self.table_err(text, "braking", "kind = \"braking\" needs a [braking] table"));
+                    return Err(self.table_err(
+                        text,
+                        "braking",
+                        "kind = \"braking\" needs a [braking] table",
+                    ));
                 };
                 range("braking", "brake_at_m", b.brake_at_m, 0.0, 5000.0)?;
                 range("braking", "pedal", b.pedal, 0.0, 1.0)?;
@@ -641,7 +650,11 @@ impl ManeuverSpec {
                             t,
                             "braking",
                             "brake_at_m",
-                            format!("{} m on a {} m circle: expected at most 1.5 × radius_m", num(b.brake_at_m), num(r)),
+                            format!(
+                                "{} m on a {} m circle: expected at most 1.5 × radius_m",
+                                num(b.brake_at_m),
+                                num(r)
+                            ),
                         ));
                     }
                 }
