@@ -212,8 +212,8 @@ fn children_cpu_s() -> Option<f64> {
 }
 
 /// The benchmarks `--only` can name.
-const BENCHMARKS: [&str; 10] =
-    ["all", "vehicle", "run", "replay", "sweep", "tire", "sensor", "fuzzy", "rerun", "fmu"];
+const BENCHMARKS: [&str; 11] =
+    ["all", "vehicle", "run", "replay", "sweep", "tire", "sensor", "fuzzy", "control", "rerun", "fmu"];
 
 pub fn run(a: &BenchArgs) -> Result<()> {
     if let Some(o) = a.only.iter().find(|o| !BENCHMARKS.contains(&o.as_str())) {
@@ -445,7 +445,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             let timed = cosim::run(&s, RunOptions { time_phases: true, ..options() })?;
             if let Some(p) = timed.phase_times {
                 let ms = |x: f64| x / duration * 1e3;
-                let total = p.maneuver + p.vehicle + p.sensors + p.estimator + p.rest;
+                let total = p.maneuver + p.control + p.vehicle + p.sensors + p.estimator + p.rest;
                 if m == "dlc" {
                     // Floors of loop_over_vehicle: the loop without its sensor
                     // chains, and without sensor chains and estimator, from the
@@ -488,6 +488,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             simulated / t
         ))?;
     }
+    if want("control") {
+        bench_control(&mut rep, a.repeat)?;
+    }
     if want("rerun") {
         rep.line(format!("\n{}", crate::record::rerun::bench_rerun()))?;
     }
@@ -513,6 +516,41 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             return Err(Error::Gate(format!("bench targets missed: {}", missed.join("; "))));
         }
     }
+    Ok(())
+}
+
+/// The controller's cost: braking-split with the estimate-fed yaw control
+/// (it runs the ABS inside) against the same run without a controller, both
+/// on one thread, per simulated second (the two cars stop at different
+/// times); the excess over 1 is what the controller slot costs
+/// (conventional sensors, the controller, its record). Its phase share is
+/// read from a timed run.
+fn bench_control(rep: &mut Report, repeat: usize) -> Result<()> {
+    let base = Scenario::load(&default_vehicle_path(), &maneuver_path("braking-split"), None, 1, None)?;
+    let mut controlled = base.clone();
+    controlled.controller = Some(crate::control::ControllerSpec {
+        kind: crate::control::ControllerKind::Yaw,
+        source: crate::control::Source::Estimate,
+    });
+    let (t_none, r0) = best_cpu_of(repeat.max(3), || cosim::run(&base, RunOptions::default()));
+    let (t_ctl, r1) = best_cpu_of(repeat.max(3), || cosim::run(&controlled, RunOptions::default()));
+    let (r0, r1) = (r0?, r1?);
+    let timed = cosim::run(&controlled, RunOptions { time_phases: true, ..Default::default() })?;
+    let share = timed.phase_times.map_or(f64::NAN, |p| {
+        p.control / (p.maneuver + p.control + p.vehicle + p.sensors + p.estimator + p.rest)
+    });
+    let per_s0 = t_none / r0.summary.duration_s;
+    let per_s1 = t_ctl / r1.summary.duration_s;
+    let ratio = per_s1 / per_s0;
+    rep.line(format!(
+        "\ncontroller slot (braking-split, yaw/estimate over none, CPU per simulated second): {ratio:.3}x \
+         ({:.1} ms/s against {:.1} ms/s); the control phase's share of the timed run {:.2} %",
+        per_s1 * 1e3,
+        per_s0 * 1e3,
+        100.0 * share
+    ))?;
+    rep.figure("control_over_none", ratio);
+    rep.figure("control_phase_share", share);
     Ok(())
 }
 
@@ -607,7 +645,7 @@ fn bench_replay(rep: &Report, repeat: usize) -> Result<()> {
     // The run's share of its vehicle (and maneuver), from its phase times.
     let timed = cosim::run(&s, RunOptions { time_phases: true, ..Default::default() })?;
     let p = timed.phase_times.unwrap_or_default();
-    let total = p.maneuver + p.vehicle + p.sensors + p.estimator + p.rest;
+    let total = p.maneuver + p.control + p.vehicle + p.sensors + p.estimator + p.rest;
     let (vehicle, maneuver) = (p.vehicle / total, p.maneuver / total);
     rep.line(format!(
         "\nreplay of dlc 80 km/h's timeseries.csv ({duration:.2} s, 1 kHz, 4 wheels, {} rows) against the same run \
