@@ -46,12 +46,19 @@ pub struct Cell {
     pub friction_settle_rev: Option<[Option<f64>; 4]>,
 }
 
+/// Cells by controller, then source.
+pub type Controllers = BTreeMap<String, BTreeMap<String, Cell>>;
+/// Cells by maneuver, road, controller, source.
+pub type Table = BTreeMap<String, BTreeMap<String, Controllers>>;
+/// One run's place in the table and its cell: maneuver, road, controller, source.
+type Placed = (String, String, String, String, Cell);
+
 /// The report: `control[maneuver][road][controller][source]`.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct ValueReport {
     pub seed: u64,
     pub sensor_preset: String,
-    pub control: BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, Cell>>>>,
+    pub control: Table,
 }
 
 /// What the value sweep runs.
@@ -159,7 +166,7 @@ pub fn run(spec: &ValueSpec, jobs: usize) -> Result<ValueReport> {
         .num_threads(jobs.clamp(1, scenarios.len().max(1)))
         .build()
         .map_err(|e| Error::Other(format!("thread pool: {e}")))?;
-    let cells: Vec<Result<(String, String, String, String, Cell)>> = pool.install(|| {
+    let cells: Vec<Result<Placed>> = pool.install(|| {
         scenarios
             .par_iter()
             .map(|s| {
@@ -283,7 +290,7 @@ pub fn to_markdown(report: &ValueReport) -> String {
 pub fn figure(path: &std::path::Path, report: &ValueReport) -> Result<()> {
     use plotters::prelude::*;
     crate::plots::ensure_font()?;
-    let panels: Vec<(String, &BTreeMap<String, BTreeMap<String, Cell>>)> = report
+    let panels: Vec<(String, &Controllers)> = report
         .control
         .iter()
         .flat_map(|(m, roads)| roads.iter().map(move |(r, c)| (format!("{m} / {r}"), c)))

@@ -95,7 +95,7 @@ pub fn estimated_decel(tires: &[TireView; 4], car: &CarConstants) -> Option<f64>
 /// its calibration's edge says nothing of the road).
 pub fn friction_from_forces(view: &TireView, peak_mu: f64) -> Option<f64> {
     let e = view.held.as_ref()?;
-    if !usable(view) || !(e.fz > 100.0) {
+    if !usable(view) || e.fz.is_nan() || e.fz <= 100.0 {
         return None;
     }
     Some((e.fx.hypot(e.fy) / e.fz) / peak_mu)
