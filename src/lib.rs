@@ -25,6 +25,7 @@
 pub mod bench;
 pub mod calibrate;
 pub mod campaign;
+pub mod control;
 pub mod cosim;
 pub mod error;
 pub mod estimator;
@@ -40,6 +41,7 @@ pub mod record;
 pub mod replay;
 pub mod rig;
 pub mod rng;
+pub mod road;
 pub mod scenario;
 pub mod scoring;
 pub mod sensor;
@@ -48,6 +50,7 @@ pub mod tables;
 pub mod tire;
 pub mod trends;
 pub mod types;
+pub mod value;
 pub mod vehicle;
 pub mod vehicle_file;
 

@@ -111,6 +111,13 @@ struct SweepArgs {
     /// with this sweep's tables, e.g. `--markdown-into docs/accuracy.md`.
     #[arg(long = "markdown-into", value_name = "FILE")]
     markdown_into: Option<PathBuf>,
+    /// The value table instead of the accuracy tables: the braking maneuvers (default
+    /// braking-straight, braking-split, braking-step, braking-turn) on each of their roads, with
+    /// no controller and with each built-in controller fed by the truth, the estimates and the
+    /// conventional sensors (docs/control.md). With --json/--out the JSON
+    /// control[maneuver][road][controller][source]; with --plots, control.png.
+    #[arg(long, conflicts_with_all = ["gate", "shard", "markdown_into", "rrd_dir"])]
+    control: bool,
     #[command(flatten)]
     route: RouteArgs,
 }
@@ -126,8 +133,21 @@ struct RouteArgs {
     protocol: Protocol,
     /// Road friction scale of every run, in place of the vehicle file's `[road] friction_scale`
     /// (0.05 to 2; 1 = the dry surface the .tir files were fitted on, ~0.5 a wet road).
-    #[arg(long, value_name = "MU")]
+    #[arg(long, value_name = "MU", conflicts_with = "road")]
     friction: Option<f64>,
+    /// The maneuver file's road of this name (its `[[road]]` tables; default: the first, or one
+    /// friction everywhere when it has none).
+    #[arg(long, value_name = "NAME")]
+    road: Option<String>,
+    /// Controller in the loop: `none`, `abs` (classic slip control), `abs-force` (friction-aware
+    /// ABS) or `yaw` (yaw control by differential braking over ABS); default: the maneuver file's
+    /// `[control]`, or none.
+    #[arg(long, value_name = "NAME")]
+    controller: Option<String>,
+    /// What the controller reads: `estimate` (the intelligent tire's estimates, the default),
+    /// `conventional` (wheel speeds, yaw rate, ay, steering angle) or `truth` (the ideal reference).
+    #[arg(long, value_name = "SOURCE")]
+    source: Option<String>,
     /// Steer the sine-with-dwell runs at this multiple of A, the steering-wheel angle at 0.3 g
     /// from the slowly increasing steer (in place of the maneuver file's amplitude rule; the
     /// file's default is 6.5, as FMVSS 126's largest step; 0.1 to 20).
@@ -252,7 +272,58 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
+fn cmd_value(a: &SweepArgs) -> Result<()> {
+    let default: Vec<String> = ["dlc", "lc", "swd"].map(String::from).to_vec();
+    let maneuvers = if a.maneuvers == default {
+        itire::value::BRAKING_SET.map(String::from).to_vec()
+    } else {
+        a.maneuvers.clone()
+    };
+    if a.route.friction.is_some()
+        || a.route.road.is_some()
+        || a.route.controller.is_some()
+        || a.route.source.is_some()
+    {
+        return Err(Error::usage(
+            "sweep --control runs every road of each maneuver file with every controller and source: \
+             --friction, --road, --controller and --source do not apply",
+        ));
+    }
+    let spec = itire::value::ValueSpec {
+        maneuvers,
+        vehicle: a.vehicle.clone().unwrap_or_else(default_vehicle_path),
+        seed: a.seed,
+        sensor_preset: a.sensor.clone(),
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(sweep::MAX_JOBS)));
+    if let Some(path) = &a.out {
+        itire::error::check_output_file(path)?;
+    }
+    if let Some(dir) = &a.plots {
+        itire::error::create_dir_all(dir)?;
+    }
+    let report = itire::value::run(&spec, jobs)?;
+    let json = serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?;
+    if let Some(path) = &a.out {
+        write_atomic(path, json.as_bytes())?;
+    }
+    if let Some(dir) = &a.plots {
+        itire::value::figure(&dir.join("control.png"), &report)?;
+    }
+    if a.json {
+        itire::outln!("{json}")?;
+    } else {
+        itire::outln!("{}", itire::value::to_markdown(&report))?;
+    }
+    Ok(())
+}
+
 fn cmd_sweep(a: &SweepArgs) -> Result<()> {
+    if a.control {
+        return cmd_value(a);
+    }
     let spec = SweepSpec {
         maneuvers: a.maneuvers.clone(),
         speeds_kmh: a.speeds.clone(),
@@ -539,6 +610,8 @@ fn cmd_run(a: &RunArgs) -> Result<()> {
     let scenario =
         Scenario::load(&vehicle, &maneuver_path(&a.maneuver), a.speed_kmh, a.seed, a.sensor.as_deref())?
             .with_road_friction(a.route.friction, "--friction")?
+            .with_road(a.route.road.as_deref(), "--road")?
+            .with_controller(a.route.controller.as_deref(), a.route.source.as_deref(), "--controller")?
             .with_swd_amplitude(a.route.swd_amplitude, "--swd-amplitude")?
             .with_protocol(a.route.protocol)?;
     if scenario.car.estimator.is_none() {
