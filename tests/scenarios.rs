@@ -150,7 +150,7 @@ fn unusable_command_lines_are_refused_before_running() {
         (&["sweep", "--speeds=30,-5"], "--speeds"),
         (
             &["sweep", "--maneuvers", "dlc,dcl"],
-            "no built-in maneuver `dcl` (built-in: dlc, iso3888-2, lc, swd)",
+            "no built-in maneuver `dcl` (built-in: braking-split, braking-step, braking-straight, braking-turn, dlc, iso3888-2, lc, swd)",
         ),
         (&["run", "lc", "--speed-kmh", "400"], "--speed-kmh"),
         (&["sweep", "--maneuvers", "lc", "--speeds", "30", "--out", folder], "not a regular file"),
