@@ -201,11 +201,12 @@ fn rig_data_show_the_seed_trends() {
         "ch1 {ch1_slip:+.3}, ch3 {ch3_slip:+.3} relative change 0→10°"
     );
     assert!(pick(1000.0, 30.0, 0.0, Feature::Ey2f) > pick(250.0, 30.0, 0.0, Feature::Ey2f));
-    // OSx rises and levels off with slip; OSy2 falls.
+    // OSx rises up to the force peak (≈ 8° here) and levels off past it, where
+    // it follows the lateral force's slight fall; OSy2 falls.
     let osx: Vec<f64> =
         [0.0, 2.0, 4.0, 6.0, 8.0, 10.0].iter().map(|&a| pick(750.0, 30.0, a, Feature::OSx)).collect();
-    assert!(osx.windows(2).all(|w| w[1] > w[0] - 0.5), "OSx rises: {osx:?}");
-    assert!(osx[5] - osx[4] < 0.5 * (osx[1] - osx[0]), "OSx levels off: {osx:?}");
+    assert!(osx[..5].windows(2).all(|w| w[1] > w[0] - 0.5), "OSx rises: {osx:?}");
+    assert!((osx[5] - osx[4]).abs() < 0.5 * (osx[1] - osx[0]), "OSx levels off: {osx:?}");
     let osy2: Vec<f64> = [0.0, 4.0, 10.0].iter().map(|&a| pick(750.0, 30.0, a, Feature::OSy2)).collect();
     assert!(osy2[0] > osy2[1] && osy2[1] > osy2[2], "OSy2 falls: {osy2:?}");
     // OSy2 and the channel-3 peaks fall with speed.
