@@ -90,7 +90,7 @@ pub struct BrakeConfig {
     pub max_torque_nm: f64,
     /// Share of the brake torque on the front axle [-].
     pub front_share: f64,
-    /// Brake-line pressure at full pedal [bar]: `max_torque_nm` at this
+    /// Brake-line pressure at full pedal \[bar]: `max_torque_nm` at this
     /// pressure, each wheel's torque proportional to its own pressure.
     pub max_pressure_bar: f64,
     /// Time constant of each wheel's pressure following its request \[s].
