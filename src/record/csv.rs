@@ -67,6 +67,15 @@ pub fn tire_values(s: &TireState) -> [f64; 17] {
     ]
 }
 
+/// Appends `,v` to a CSV line, or an empty cell where `v` is not finite.
+fn push_cell(l: &mut String, v: f64) {
+    if v.is_finite() {
+        let _ = write!(l, ",{v}");
+    } else {
+        l.push(',');
+    }
+}
+
 /// The `fresh` column of `estimates.csv`: bit q set when quantity q (α, Fz,
 /// Fx, Fy = bits 0–3) brings news (15: all four).
 pub fn fresh_mask(fresh: &[bool; 4]) -> u8 {
@@ -280,11 +289,7 @@ impl CsvRecorder {
         }
         for (k, s) in tires.iter().enumerate() {
             for v in tire_values(s) {
-                if v.is_finite() {
-                    let _ = write!(l, ",{v}");
-                } else {
-                    l.push(',');
-                }
+                push_cell(l, v);
             }
             for e in [&held[k], &nowcast[k]] {
                 match e {
@@ -346,11 +351,7 @@ impl CsvRecorder {
             None => [f64::NAN; 6],
         };
         for v in columns.iter().flatten().chain(tail.iter()) {
-            if v.is_finite() {
-                let _ = write!(l, ",{v}");
-            } else {
-                l.push(',');
-            }
+            push_cell(&mut l, *v);
         }
         l.push('\n');
         if self.error.is_none()
@@ -381,11 +382,7 @@ impl StepObserver for CsvRecorder {
             f.t, f.t_offset, f.t_front, f.t_rear, f.wheel, f.station, f.quality.0
         );
         for v in f.values {
-            if v.is_finite() {
-                let _ = write!(l, ",{v}");
-            } else {
-                l.push(',');
-            }
+            push_cell(&mut l, v);
         }
         l.push('\n');
         if self.error.is_none()
@@ -411,11 +408,7 @@ impl StepObserver for CsvRecorder {
         let _ = write!(l, ",{}", fresh_mask(&e.fresh));
         let true_grip = truth.map_or(f64::NAN, crate::scoring::truth_utilization);
         for v in [e.grip, true_grip] {
-            if v.is_finite() {
-                let _ = write!(l, ",{v}");
-            } else {
-                l.push(',');
-            }
+            push_cell(&mut l, v);
         }
         let _ = write!(l, ",{},{}", u8::from(e.validity.inside), e.validity.region.name());
         l.push('\n');
